@@ -1,0 +1,10 @@
+"""Tensordict keys shared by the transforms that make bounds and the estimator that uses them."""
+from __future__ import annotations
+
+#: Where a transition's lower bound ``f`` of the optimal value lives, shaped like the reward.
+#: ``-inf`` means "no bound known": ``max(f, y) = y`` leaves the Bellman target unchanged.
+LOWER_BOUND_KEY = "lower_bound"
+
+#: A per-transition stamp written by :class:`~torchrl_lb.DiscountedReturnToGo`. It lets the transform
+#: check, before back-filling a bound into storage, that the slot still holds the same transition.
+WRITE_ID_KEY = "_lower_bound_write_id"

@@ -1,0 +1,105 @@
+"""The lower-bounded TD(0) target, ``y <- (1 - alpha) * y + alpha * max(f, y)`` (paper, Eq. 5 and 6)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import torch
+from tensordict import NestedKey, TensorDictBase
+from torchrl.objectives.value import TD0Estimator
+
+from torchrl_lb._keys import LOWER_BOUND_KEY
+
+__all__ = ["LowerBoundedTDEstimator"]
+
+
+class LowerBoundedTDEstimator(TD0Estimator):
+    """A :class:`~torchrl.objectives.value.TD0Estimator` whose target is lower bounded by a stored bound ``f``.
+
+    The one-step target ``y = r + gamma * (1 - terminated) * V'`` (``gamma ** steps_to_next_obs`` on
+    :class:`~torchrl.envs.MultiStepTransform` batches) becomes ``(1 - alpha) * y + alpha * max(f, y)``, with
+    ``f`` read from the ``lower_bound`` key of the batch. A missing key, or ``f = -inf``, leaves ``y``
+    exactly unchanged. Every off-policy loss of TorchRL computes its target through
+    :meth:`value_estimate`, so installing this estimator (see :func:`torchrl_lb.lower_bound`) is all a loss
+    needs.
+
+    Each call records diagnostics in :attr:`diagnostics` (detached 0-dim tensors, no device sync):
+    ``frac_bound_higher`` (share of the batch where ``f > y``: the paper's "fraction of experience with a
+    higher value target"), ``frac_bounded`` (share with a finite bound), ``mean_bound`` (over bounded
+    transitions), ``mean_target_before`` and ``mean_target_after``.
+
+    Keyword Args:
+        gamma (float): the discount.
+        value_network: as for :class:`~torchrl.objectives.value.TD0Estimator`.
+        alpha (float): the mixing weight in ``[0, 1]``; ``1`` (default) is the plain ``max(f, y)``.
+        **kwargs: the other :class:`~torchrl.objectives.value.TD0Estimator` arguments.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from torchrl_lb import LowerBoundedTDEstimator
+        >>> est = LowerBoundedTDEstimator(gamma=0.9, value_network=None)
+        >>> td = TensorDict({"lower_bound": torch.tensor([[5.0], [-float("inf")]]),
+        ...     "next": {"reward": torch.ones(2, 1), "done": torch.zeros(2, 1, dtype=torch.bool),
+        ...              "terminated": torch.zeros(2, 1, dtype=torch.bool)}}, [2])
+        >>> est.value_estimate(td, next_value=torch.ones(2, 1)).squeeze(-1)
+        tensor([5.0000, 1.9000])
+    """
+
+    @dataclass
+    class _AcceptedKeys(TD0Estimator._AcceptedKeys):
+        """Adds ``lower_bound``: where the bound ``f`` is read. Defaults to :data:`torchrl_lb.LOWER_BOUND_KEY`."""
+
+        lower_bound: NestedKey = LOWER_BOUND_KEY
+
+    # ``ValueEstimatorBase.set_keys`` accepts only names in ``_AcceptedKeys.__dict__``, which holds a
+    # dataclass's own fields, not inherited ones: mirror the inherited defaults there.
+    for _field in fields(TD0Estimator._AcceptedKeys):
+        setattr(_AcceptedKeys, _field.name, _field.default)
+    del _field
+
+    default_keys = _AcceptedKeys
+
+    def __init__(self, *, gamma: float | torch.Tensor, value_network, alpha: float = 1.0, **kwargs) -> None:
+        alpha = float(alpha)
+        if not 0.0 <= alpha <= 1.0:
+            raise ValueError(f"alpha must be in [0, 1], got {alpha}.")
+        gamma_value = float(gamma)
+        if not 0.0 <= gamma_value < 1.0:
+            raise ValueError(f"gamma must be in [0, 1), got {gamma_value}.")
+        super().__init__(gamma=gamma, value_network=value_network, **kwargs)
+        self.alpha = alpha
+        self.diagnostics: dict[str, torch.Tensor] = {}
+
+    def value_estimate(
+        self,
+        tensordict: TensorDictBase,
+        target_params: TensorDictBase | None = None,
+        next_value: torch.Tensor | None = None,
+        **kwargs,
+    ) -> torch.Tensor:
+        target = super().value_estimate(
+            tensordict, target_params=target_params, next_value=next_value, **kwargs
+        )
+        bound = tensordict.get(self.tensor_keys.lower_bound, None)
+        if bound is None:
+            self.diagnostics = {}
+            return target
+        bound = bound.to(target.dtype).view_as(target)
+        bounded_target = torch.maximum(bound, target)
+        if self.alpha != 1.0:
+            # lerp is exact at both ends: (y, y, a) -> y and (y, m, 1) -> m.
+            bounded_target = torch.lerp(target, bounded_target, self.alpha)
+        self.diagnostics = self._diagnose(bound.detach(), target.detach(), bounded_target.detach())
+        return bounded_target
+
+    @staticmethod
+    def _diagnose(bound: torch.Tensor, before: torch.Tensor, after: torch.Tensor) -> dict[str, torch.Tensor]:
+        finite = torch.isfinite(bound)
+        num_bounded = finite.sum()
+        return {
+            "frac_bound_higher": (bound > before).float().mean(),
+            "frac_bounded": finite.float().mean(),
+            "mean_bound": torch.where(finite, bound, 0).sum() / num_bounded.clamp_min(1),
+            "mean_target_before": before.mean(),
+            "mean_target_after": after.mean(),
+        }

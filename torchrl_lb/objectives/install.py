@@ -1,0 +1,111 @@
+"""``lower_bound(loss, ...)``: turn a TorchRL off-policy loss into its lower-bounded version in one call."""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict
+from typing import Any, Iterator
+
+from tensordict import NestedKey
+from torchrl.data.replay_buffers import ReplayBuffer
+from torchrl.envs.transforms import Compose, Transform
+from torchrl.objectives import DDPGLoss, DiscreteSACLoss, DQNLoss, LossModule, SACLoss, TD3Loss
+from torchrl.objectives.value import TD0Estimator
+
+from torchrl_lb._keys import LOWER_BOUND_KEY
+from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
+
+__all__ = ["lower_bound", "SUPPORTED_LOSSES"]
+
+#: Losses whose critic target goes through ``value_estimator.value_estimate`` (checked on TorchRL 0.14).
+SUPPORTED_LOSSES = (DQNLoss, DDPGLoss, TD3Loss, SACLoss, DiscreteSACLoss)
+
+# TD0Estimator settings carried over from the estimator being replaced.
+_ESTIMATOR_SETTINGS = (
+    "differentiable", "shifted", "average_rewards", "skip_existing", "deactivate_vmap",
+    "value_chunk_size", "num_chunks", "value_chunk_dim", "shifted_budget", "group_key",
+)
+
+
+def lower_bound(
+    loss: LossModule,
+    bounds: ReplayBuffer | Transform | None = None,
+    *,
+    alpha: float = 1.0,
+    bound_key: NestedKey = LOWER_BOUND_KEY,
+) -> LossModule:
+    """Installs a :class:`LowerBoundedTDEstimator` into ``loss`` and returns the loss.
+
+    The new estimator keeps the loss's discount, tensor keys and value-network wiring (the pitfalls of
+    ``make_value_estimator`` with an instance are handled here). Call it after any
+    ``loss.make_value_estimator(gamma=...)``: that call replaces whatever estimator was installed.
+
+    Args:
+        loss: a ``DQNLoss``, ``DDPGLoss``, ``TD3Loss``, ``SACLoss`` or ``DiscreteSACLoss`` using TD(0) targets.
+        bounds: the replay buffer (or its transform) that writes the bounds. Every transform in it that has a
+            discount (``DiscountedReturnToGo``, ``MultiStepTransform``) must use the loss's; a mismatch would
+            make the stored returns bound a different objective, so it raises.
+
+    Keyword Args:
+        alpha (float): mixing weight of Eq. 6, in ``[0, 1]``. Defaults to ``1``: ``y <- max(f, y)``.
+        bound_key (NestedKey): where the batch carries ``f``. Defaults to :data:`torchrl_lb.LOWER_BOUND_KEY`.
+
+    Examples:
+        >>> from torch import nn
+        >>> from torchrl.objectives import DQNLoss
+        >>> from torchrl_lb import lower_bound
+        >>> loss = DQNLoss(nn.Linear(3, 2), action_space="one-hot", delay_value=True)
+        >>> loss.make_value_estimator(gamma=0.99)
+        >>> type(lower_bound(loss).value_estimator).__name__
+        'LowerBoundedTDEstimator'
+    """
+    if type(loss) not in SUPPORTED_LOSSES:
+        names = ", ".join(cls.__name__ for cls in SUPPORTED_LOSSES)
+        raise TypeError(
+            f"lower_bound supports {names}; got {type(loss).__name__}, whose target is not known to go "
+            "through value_estimator.value_estimate."
+        )
+    current = loss.value_estimator
+    if type(current) not in (TD0Estimator, LowerBoundedTDEstimator):
+        raise TypeError(
+            f"lower_bound bounds TD(0) targets, but {type(loss).__name__} uses {type(current).__name__}. "
+            "Use loss.make_value_estimator(ValueEstimators.TD0, ...) first (n-step returns compose through "
+            "MultiStepTransform)."
+        )
+    gamma = float(current.gamma)
+    _check_discounts(gamma, bounds)
+    estimator = LowerBoundedTDEstimator(
+        gamma=gamma,
+        value_network=current.value_network,
+        alpha=alpha,
+        device=current._device,
+        **{name: getattr(current, name) for name in _ESTIMATOR_SETTINGS},
+    )
+    keys = asdict(current.tensor_keys)
+    keys["lower_bound"] = bound_key
+    estimator.set_keys(**keys)
+    loss.make_value_estimator(estimator)
+    return loss
+
+
+def _check_discounts(gamma: float, bounds: ReplayBuffer | Transform | None) -> None:
+    for transform in _transforms_of(bounds):
+        other = getattr(transform, "gamma", None)
+        if other is not None and not math.isclose(float(other), gamma, rel_tol=1e-6):
+            raise ValueError(
+                f"{type(transform).__name__} uses gamma={float(other)} but the loss uses gamma={gamma}: "
+                "the stored bound would not bound the loss's value. Use one discount for both."
+            )
+
+
+def _transforms_of(bounds: Any) -> Iterator[Transform]:
+    if bounds is None:
+        return
+    if isinstance(bounds, ReplayBuffer):
+        bounds = getattr(bounds, "_transform", None) or bounds._init_transform
+    if isinstance(bounds, Compose):
+        for child in bounds.transforms:
+            yield from _transforms_of(child)
+    elif isinstance(bounds, Transform):
+        yield bounds
+    elif bounds is not None:
+        raise TypeError(f"bounds must be a replay buffer or a transform, got {type(bounds).__name__}.")
