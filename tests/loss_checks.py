@@ -1,0 +1,133 @@
+"""Checks that every supported loss must pass once ``lower_bound`` is installed (used by test_loss_*.py)."""
+from __future__ import annotations
+
+import math
+
+import torch
+from loss_factories import GAMMA, LOSS_FACTORIES, make_batch
+
+from torchrl_lb import LOWER_BOUND_KEY, LowerBoundedTDEstimator, lower_bound
+
+BATCH = 16
+
+
+def build_pair(name: str, alpha: float = 1.0):
+    """Two identical losses: the stock one and the lower-bounded one."""
+    torch.manual_seed(0)
+    stock = LOSS_FACTORIES[name]()
+    stock.make_value_estimator(gamma=GAMMA)
+    torch.manual_seed(0)
+    bounded = LOSS_FACTORIES[name]()
+    bounded.make_value_estimator(gamma=GAMMA)
+    lower_bound(bounded, alpha=alpha)
+    return stock, bounded
+
+
+def run(loss, batch, seed: int = 1):
+    """Loss terms and parameter gradients of one forward/backward under a fixed RNG state."""
+    loss.zero_grad(set_to_none=True)
+    torch.manual_seed(seed)
+    out = loss(batch.clone())
+    terms = {k: v.detach() for k, v in out.items() if k.startswith("loss")}
+    sum(v for k, v in out.items() if k.startswith("loss")).backward()
+    grads = {n: p.grad.clone() for n, p in loss.named_parameters() if p.grad is not None}
+    return terms, grads
+
+
+def capture_targets(loss):
+    """Records every target the loss's estimator returns."""
+    seen = []
+    estimator = loss.value_estimator
+    original = estimator.value_estimate
+
+    def spy(*args, **kwargs):
+        out = original(*args, **kwargs)
+        seen.append(out.detach().clone())
+        return out
+
+    estimator.value_estimate = spy
+    return seen
+
+
+def check_keys_and_gamma_kept(name: str) -> None:
+    stock, bounded = build_pair(name)
+    assert isinstance(bounded.value_estimator, LowerBoundedTDEstimator)
+    assert torch.equal(bounded.value_estimator.gamma, stock.value_estimator.gamma)
+    assert math.isclose(float(bounded.value_estimator.gamma), GAMMA, rel_tol=1e-6)
+    kept = dict(vars(bounded.value_estimator.tensor_keys))
+    assert kept.pop("lower_bound") == LOWER_BOUND_KEY
+    assert kept == dict(vars(stock.value_estimator.tensor_keys))
+    assert bounded.value_estimator.value_network is stock.value_estimator.value_network or (
+        type(bounded.value_estimator.value_network) is type(stock.value_estimator.value_network)
+    )
+
+
+def check_no_bound_is_stock(name: str) -> None:
+    """With no bound key, or f = -inf everywhere, loss values and gradients equal the stock loss exactly."""
+    stock, bounded = build_pair(name)
+    batch = make_batch(name, BATCH, terminated=torch.arange(BATCH) % 4 == 0)
+    ref_terms, ref_grads = run(stock, batch)
+    without_key_terms, without_key_grads = run(bounded, batch)
+    minus_inf = batch.clone()
+    minus_inf.set(LOWER_BOUND_KEY, torch.full((BATCH, 1), -math.inf))
+    inf_terms, inf_grads = run(bounded, minus_inf)
+    for terms, grads in ((without_key_terms, without_key_grads), (inf_terms, inf_grads)):
+        assert terms.keys() == ref_terms.keys()
+        for key in ref_terms:
+            assert torch.equal(terms[key], ref_terms[key]), key
+        assert grads.keys() == ref_grads.keys()
+        for key in ref_grads:
+            assert torch.equal(grads[key], ref_grads[key]), key
+
+
+def check_target_is_bounded(name: str, alpha: float) -> None:
+    """On transitions where f > y the estimator's target is the alpha mix of y and max(f, y)."""
+    stock, bounded = build_pair(name, alpha=alpha)
+    batch = make_batch(name, BATCH, terminated=torch.arange(BATCH) % 4 == 0)
+    stock_targets = capture_targets(stock)
+    run(stock, batch)
+    y = stock_targets[-1]
+    above = (torch.arange(BATCH) % 2 == 0).view_as(y)
+    bound = torch.where(above, y + 1.5, y - 1.5)
+    bound[1] = -math.inf
+    with_bound = batch.clone()
+    with_bound.set(LOWER_BOUND_KEY, bound.view(BATCH, 1))
+    bounded_targets = capture_targets(bounded)
+    run(bounded, with_bound)
+    expected = (1 - alpha) * y + alpha * torch.maximum(bound, y)
+    torch.testing.assert_close(bounded_targets[-1], expected)
+    diag = bounded.value_estimator.diagnostics
+    assert float(diag["frac_bound_higher"]) == 0.5
+    assert float(diag["frac_bounded"]) == (BATCH - 1) / BATCH
+
+
+def check_loss_regresses_to_bound(name: str, alpha: float) -> None:
+    """On terminal transitions y = r: the bounded loss equals the stock loss whose reward is the bounded
+    target, in value and in gradients (so the bound really is what the critic regresses to)."""
+    stock, bounded = build_pair(name, alpha=alpha)
+    batch = make_batch(name, BATCH, terminated=True)
+    reward = batch["next", "reward"]
+    bound = torch.where(torch.arange(BATCH).view(BATCH, 1) % 2 == 0, reward + 2.0, -math.inf)
+    with_bound = batch.clone()
+    with_bound.set(LOWER_BOUND_KEY, bound)
+    target = torch.lerp(reward, torch.maximum(bound, reward), alpha)
+    shifted = batch.clone()
+    shifted.set(("next", "reward"), target)
+    ref_terms, ref_grads = run(stock, shifted)
+    terms, grads = run(bounded, with_bound)
+    for key in ref_terms:
+        torch.testing.assert_close(terms[key], ref_terms[key])
+    for key in ref_grads:
+        torch.testing.assert_close(grads[key], ref_grads[key])
+    plain_terms, _ = run(stock, batch)
+    critic_key = "loss" if "loss" in terms else ("loss_value" if "loss_value" in terms else "loss_qvalue")
+    assert not torch.equal(terms[critic_key], plain_terms[critic_key]), "the bound did not reach the loss"
+    assert any(g.abs().sum() > 0 for g in grads.values())
+
+
+def check_all(name: str) -> None:
+    check_keys_and_gamma_kept(name)
+    check_no_bound_is_stock(name)
+    for alpha in (1.0, 0.5):
+        check_target_is_bounded(name, alpha)
+        check_loss_regresses_to_bound(name, alpha)

@@ -1,0 +1,97 @@
+"""LowerBoundedTDEstimator on hand-made batches: the target formula, n-step gammas, diagnostics, bad input."""
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.objectives.value import TD0Estimator
+
+from torchrl_lb import LOWER_BOUND_KEY, LowerBoundedTDEstimator
+
+INF = math.inf
+
+
+def batch(reward, terminated, bound=None, steps=None):
+    n = len(reward)
+    term = torch.tensor(terminated).view(n, 1)
+    data = TensorDict(
+        {"next": {"reward": torch.tensor(reward).view(n, 1), "done": term.clone(), "terminated": term}}, [n]
+    )
+    if bound is not None:
+        data.set(LOWER_BOUND_KEY, torch.tensor(bound).view(n, 1))
+    if steps is not None:
+        data.set("steps_to_next_obs", torch.tensor(steps).view(n, 1))
+    return data
+
+
+def estimate(estimator, data, next_value):
+    return estimator.value_estimate(data, next_value=torch.tensor(next_value).view(-1, 1)).squeeze(-1)
+
+
+def test_target_is_max_of_bound_and_td0():
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    data = batch([1.0, 1.0, 1.0, 2.0], [False, False, False, True], bound=[3.0, 0.0, -INF, 5.0])
+    # y = r + 0.5 * (1 - term) * v' = [2, 2, 2, 2]
+    torch.testing.assert_close(estimate(est, data, [2.0, 2.0, 2.0, 9.0]), torch.tensor([3.0, 2.0, 2.0, 5.0]))
+
+
+def test_alpha_mixes_linearly():
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None, alpha=0.25)
+    data = batch([1.0, 1.0], [False, False], bound=[6.0, -INF])
+    torch.testing.assert_close(estimate(est, data, [2.0, 2.0]), torch.tensor([2.0 + 0.25 * 4.0, 2.0]))
+
+
+def test_missing_key_or_minus_inf_leave_td0_target_exactly():
+    stock = TD0Estimator(gamma=0.37, value_network=None)
+    est = LowerBoundedTDEstimator(gamma=0.37, value_network=None, alpha=0.3)
+    reward, term, nxt = [0.1, -2.3, 7.7], [False, True, False], [1.234, 5.0, -0.7]
+    expected = estimate(stock, batch(reward, term), nxt)
+    assert torch.equal(estimate(est, batch(reward, term), nxt), expected)
+    assert torch.equal(estimate(est, batch(reward, term, bound=[-INF] * 3), nxt), expected)
+    assert est.diagnostics["frac_bounded"] == 0.0
+
+
+def test_multi_step_batches_use_gamma_power_steps_and_stay_bounded():
+    """On MultiStepTransform batches the TD part uses gamma ** steps_to_next_obs; the bound composes."""
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    data = batch([1.0, 1.0], [False, False], bound=[-INF, 1.3], steps=[3, 2])
+    # y = r + 0.5**n * v' = [1 + 0.125 * 8, 1 + 0.25 * 8] = [2, 3]
+    torch.testing.assert_close(estimate(est, data, [8.0, 8.0]), torch.tensor([2.0, 3.0]))
+    data = batch([1.0, 1.0], [False, False], bound=[2.5, 1.3], steps=[3, 2])
+    torch.testing.assert_close(estimate(est, data, [8.0, 8.0]), torch.tensor([2.5, 3.0]))
+
+
+def test_diagnostics():
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    data = batch([1.0] * 4, [False] * 4, bound=[3.0, 0.0, -INF, 4.0])
+    estimate(est, data, [2.0] * 4)  # y = 2 everywhere
+    diag = {k: float(v) for k, v in est.diagnostics.items()}
+    assert diag == pytest.approx(
+        {
+            "frac_bound_higher": 0.5,
+            "frac_bounded": 0.75,
+            "mean_bound": (3.0 + 0.0 + 4.0) / 3,
+            "mean_target_before": 2.0,
+            "mean_target_after": (3.0 + 2.0 + 2.0 + 4.0) / 4,
+        }
+    )
+
+
+def test_custom_bound_key_through_set_keys():
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    est.set_keys(lower_bound=("bounds", "return"))
+    data = batch([1.0], [False])
+    data.set(("bounds", "return"), torch.tensor([[9.0]]))
+    torch.testing.assert_close(estimate(est, data, [2.0]), torch.tensor([9.0]))
+
+
+@pytest.mark.parametrize("alpha", [-0.1, 1.5])
+def test_alpha_out_of_range(alpha):
+    with pytest.raises(ValueError, match="alpha"):
+        LowerBoundedTDEstimator(gamma=0.9, value_network=None, alpha=alpha)
+
+
+@pytest.mark.parametrize("gamma", [-0.1, 1.0, 1.2])
+def test_gamma_out_of_range(gamma):
+    with pytest.raises(ValueError, match="gamma"):
+        LowerBoundedTDEstimator(gamma=gamma, value_network=None)
