@@ -1,4 +1,5 @@
 """Replay-buffer transforms that make lower bounds at write time."""
-from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo, discounted_suffix_sum
+from torchrl_lb.transforms.discounting import discounted_suffix_sum, segment_returns
+from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
-__all__ = ["DiscountedReturnToGo", "discounted_suffix_sum"]
+__all__ = ["DiscountedReturnToGo", "discounted_suffix_sum", "segment_returns"]

@@ -20,6 +20,7 @@ import sys
 import weakref
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import NestedKey, TensorDictBase, unravel_key
 from torchrl.data.replay_buffers import ReplayBuffer
@@ -28,29 +29,14 @@ from torchrl.data.replay_buffers.writers import RoundRobinWriter
 from torchrl.envs.transforms import Compose, MultiStepTransform, Transform
 
 from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_ID_KEY
+from torchrl_lb.transforms.discounting import segment_returns
 
-__all__ = ["DiscountedReturnToGo", "discounted_suffix_sum"]
+__all__ = ["DiscountedReturnToGo"]
 
-_PENDING_FIELDS = ("group", "reward", "address", "write_id")
-
-
-def discounted_suffix_sum(values: torch.Tensor, discounts: torch.Tensor) -> torch.Tensor:
-    """Solves ``G[k] = values[k] + discounts[k] * G[k + 1]`` (``G[n] = 0``) for a flat sequence.
-
-    ``discounts[k]`` is ``gamma`` inside an episode and ``0`` on its last step, so one call handles any number
-    of concatenated episodes. It is a parallel (Hillis-Steele) scan: ``ceil(log2(longest episode))`` rounds of
-    whole-tensor operations, no loop over steps, and no ``gamma^-t`` rescaling that would overflow or cancel
-    on long episodes.
-    """
-    total = values.clone()
-    link = discounts.clone()
-    shift = 1
-    while shift < total.numel() and bool(link.any()):
-        total[:-shift] += link[:-shift] * total[shift:]
-        link[:-shift] = link[:-shift] * link[shift:]
-        link[-shift:] = 0
-        shift *= 2
-    return total
+_PENDING_FIELDS = ("group", "reward", "write_id")
+_PENDING_DTYPES = {"group": np.int64, "reward": np.float64, "write_id": np.int64}
+# End-of-episode codes of a row.
+_RUNNING, _TRUNCATED, _TERMINATED = 0, 1, 2
 
 
 class DiscountedReturnToGo(Transform):
@@ -153,14 +139,8 @@ class DiscountedReturnToGo(Transform):
 
     # ------------------------------------------------------------------ state
     def _reset_state(self) -> None:
-        empty_long = torch.zeros(0, dtype=torch.long)
-        # Transitions written but whose episode has not ended, in arrival order.
-        self._pending = {
-            "group": empty_long,
-            "reward": torch.zeros(0, dtype=torch.float64),
-            "address": empty_long,
-            "write_id": empty_long,
-        }
+        # Transitions written whose episode has not ended: per-row arrays, each episode in time order.
+        self._pending = {name: np.zeros(0, dtype=dtype) for name, dtype in _PENDING_DTYPES.items()}
         self._next_write_id = 0
         self._num_envs: int | None = None  # envs followed by position (no trajectory ids)
         self._last_write: tuple[int, int, int, int] | None = None  # (first addr, first id, last addr, last id)
@@ -168,7 +148,7 @@ class DiscountedReturnToGo(Transform):
     def get_extra_state(self) -> dict[str, Any]:
         """The pending episodes, so that a buffer restored from ``state_dict``/``dumps`` loses nothing."""
         return {
-            "pending": {name: tensor.clone() for name, tensor in self._pending.items()},
+            "pending": {name: torch.from_numpy(value.copy()) for name, value in self._pending.items()},
             "next_write_id": self._next_write_id,
             "num_envs": -1 if self._num_envs is None else self._num_envs,
             "last_write": list(self._last_write) if self._last_write is not None else [],
@@ -176,9 +156,11 @@ class DiscountedReturnToGo(Transform):
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
         pending = state["pending"]
-        if set(pending) != set(_PENDING_FIELDS):
+        if set(pending) != set(_PENDING_FIELDS) or len({len(v) for v in pending.values()}) != 1:
             raise ValueError(f"Corrupt DiscountedReturnToGo state: pending fields {sorted(pending)}.")
-        self._pending = {name: pending[name].clone() for name in _PENDING_FIELDS}
+        self._pending = {
+            name: np.array(pending[name].cpu().numpy(), dtype=dtype) for name, dtype in _PENDING_DTYPES.items()
+        }
         self._next_write_id = int(state["next_write_id"])
         self._num_envs = None if int(state["num_envs"]) < 0 else int(state["num_envs"])
         last_write = state["last_write"]
@@ -187,7 +169,7 @@ class DiscountedReturnToGo(Transform):
     @property
     def num_pending(self) -> int:
         """How many stored transitions still wait for their episode to end."""
-        return self._pending["group"].numel()
+        return int(self._pending["group"].size)
 
     # ------------------------------------------------------------ TorchRL API
     def set_container(self, container: Transform | Any) -> None:
@@ -205,38 +187,46 @@ class DiscountedReturnToGo(Transform):
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         if self.parent is not None:
             raise ValueError(self.ENV_ERR)
+        if tensordict is None:  # an earlier transform (e.g. MultiStepTransform) holds the batch back
+            return None
         buffer = self._bound_buffer()
         batch_shape = tensordict.batch_size
         num_rows = batch_shape.numel()
         if num_rows == 0:
             return tensordict
         self._check_last_write(buffer)
-        reward, done, terminal = self._read_steps(tensordict, num_rows)
+        reward_entry, reward, end_code = self._read_steps(tensordict, num_rows)
         group = self._groups(tensordict, batch_shape)
-        address, write_id, capacity_rows = self._addresses(buffer, batch_shape)
+        row_size = batch_shape[1:].numel() if len(batch_shape) > 1 else 1
+        capacity_rows = buffer._storage.max_size * row_size
+        # Where the round-robin writer will put the rows (a [N, T] batch is N items of T rows).
+        first_address = buffer._writer._cursor * row_size
+        first_id = self._next_write_id
+        write_id = np.arange(first_id, first_id + num_rows)
 
         # Everything is validated; from here on the batch is accepted and state may change.
-        bound = torch.full((num_rows,), -math.inf, dtype=torch.float64)
-        if bool(done.any()):
-            self._resolve(buffer, group, reward, done, terminal, address, write_id, bound)
+        if end_code.any():
+            bound = self._resolve(buffer, group, reward, end_code, write_id, first_address, capacity_rows)
         else:
-            self._append_pending(group, reward, address, write_id)
+            bound = np.full(num_rows, -math.inf)
+            for name, value in zip(_PENDING_FIELDS, (group, reward, write_id)):
+                self._pending[name] = np.concatenate([self._pending[name], value])
+        last_address = (first_address + num_rows - 1) % capacity_rows
+        self._last_write = (first_address, first_id, last_address, first_id + num_rows - 1)
         self._next_write_id += num_rows
-        self._last_write = (
-            int(address[0]), int(write_id[0]), int(address[-1]), int(write_id[-1])
-        )
-        reward_template = tensordict.get(self._read_reward_key)
-        tensordict.set(self.bound_key, bound.to(reward_template.dtype).view(reward_template.shape))
-        tensordict.set(WRITE_ID_KEY, write_id.view(batch_shape))
         self._forget_overwritten(capacity_rows)
+        bound_entry = torch.from_numpy(bound).to(device=reward_entry.device, dtype=reward_entry.dtype)
+        tensordict.set(self.bound_key, bound_entry.view(reward_entry.shape))
+        tensordict.set(WRITE_ID_KEY, torch.from_numpy(write_id).view(batch_shape))
         return tensordict
 
     # ------------------------------------------------------------- reading
     def _read_steps(
         self, tensordict: TensorDictBase, num_rows: int
-    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        reward = tensordict.get(self._read_reward_key, None)
-        if reward is None:
+    ) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+        """The reward entry, flat float64 rewards, and each row's end code (running/truncated/terminated)."""
+        reward_entry = tensordict.get(self._read_reward_key, None)
+        if reward_entry is None:
             raise KeyError(
                 f"DiscountedReturnToGo: reward key {self._read_reward_key} not found in the batch "
                 f"(keys: {sorted(map(str, tensordict.keys(True, True)))})."
@@ -244,25 +234,26 @@ class DiscountedReturnToGo(Transform):
         done = tensordict.get(self.done_key, None)
         if done is None:
             raise KeyError(f"DiscountedReturnToGo: done key {self.done_key} not found in the batch.")
-        for name, value in (("reward", reward), ("done", done)):
+        for name, value in (("reward", reward_entry), ("done", done)):
             if value.numel() != num_rows:
                 raise ValueError(
                     f"DiscountedReturnToGo expects one {name} per transition: got shape "
                     f"{tuple(value.shape)} for a batch of shape {tuple(tensordict.batch_size)}."
                 )
-        reward = reward.reshape(num_rows).to(torch.float64)
-        if bool(torch.isnan(reward).any()):
+        reward = _host(reward_entry, num_rows).astype(np.float64)
+        if np.isnan(reward).any():
             raise ValueError("DiscountedReturnToGo: the batch has NaN rewards; nothing was written.")
-        done = done.reshape(num_rows).bool()
+        done = _host(done, num_rows).astype(bool)
         terminated = tensordict.get(self.terminated_key, None)
-        if terminated is None:
-            truncated = tensordict.get(self.truncated_key, None)
-            terminal = done if truncated is None else done & ~truncated.reshape(num_rows).bool()
+        if terminated is not None:
+            terminated = _host(terminated, num_rows).astype(bool)
         else:
-            terminal = done & terminated.reshape(num_rows).bool()
-        return reward, done, terminal
+            truncated = tensordict.get(self.truncated_key, None)
+            terminated = done if truncated is None else ~_host(truncated, num_rows).astype(bool)
+        end_code = done.astype(np.int8) * (1 + terminated.astype(np.int8))
+        return reward_entry, reward, end_code
 
-    def _groups(self, tensordict: TensorDictBase, batch_shape: torch.Size) -> torch.Tensor:
+    def _groups(self, tensordict: TensorDictBase, batch_shape: torch.Size) -> np.ndarray:
         """One id per row: the trajectory id, or the env's position when there is none."""
         num_rows = batch_shape.numel()
         traj = None if self.traj_key is None else tensordict.get(self.traj_key, None)
@@ -272,7 +263,7 @@ class DiscountedReturnToGo(Transform):
                     f"DiscountedReturnToGo expects one trajectory id per transition under {self.traj_key}, "
                     f"got shape {tuple(traj.shape)} for a batch of shape {tuple(batch_shape)}."
                 )
-            return traj.reshape(num_rows).long()
+            return _host(traj, num_rows).astype(np.int64)
         steps = batch_shape[-1] if len(batch_shape) else 1
         num_envs = num_rows // steps
         if self._num_envs is not None and num_envs != self._num_envs and self.num_pending:
@@ -282,8 +273,8 @@ class DiscountedReturnToGo(Transform):
                 "same [num_envs, T] layout, or add trajectory ids."
             )
         self._num_envs = num_envs
-        # Offset so that env ids never collide with trajectory ids of earlier traj-id batches.
-        return torch.arange(num_envs).repeat_interleave(steps) - num_envs - 1
+        # Negative, so that env positions never collide with trajectory ids of other batches.
+        return np.repeat(np.arange(-num_envs - 1, -1), steps)
 
     # ------------------------------------------------------------- storage
     def _bound_buffer(self) -> ReplayBuffer:
@@ -334,25 +325,11 @@ class DiscountedReturnToGo(Transform):
                 "where rows are stored. Put DiscountedReturnToGo first in the list, e.g. "
                 "Compose(DiscountedReturnToGo(...), MultiStepTransform(...)): a Compose inverts in reverse."
             )
-        multi_step = [t for t in order[:position] if isinstance(t, MultiStepTransform)]
-        if multi_step and self.reward_key == ("next", "reward"):
+        for multi_step in (t for t in order[:position] if isinstance(t, MultiStepTransform)):
             # MultiStep rewrites the reward into an n-step sum and keeps the one-step reward aside.
-            self._read_reward_key = ("next", "original_reward")
-
-    def _addresses(
-        self, buffer: ReplayBuffer, batch_shape: torch.Size
-    ) -> tuple[torch.Tensor, torch.Tensor, int]:
-        """Flat storage position and write id of each row, as the round-robin writer will place them.
-
-        A ``[N, T]`` batch in a 1-D storage is stored as ``N`` items of ``T`` rows; flat positions count rows.
-        Also returns the storage's capacity in rows.
-        """
-        num_rows = batch_shape.numel()
-        row_size = batch_shape[1:].numel() if len(batch_shape) > 1 else 1
-        capacity_rows = buffer._storage.max_size * row_size
-        rows = torch.arange(num_rows)
-        address = (buffer._writer._cursor * row_size + rows) % capacity_rows
-        return address, self._next_write_id + rows, capacity_rows
+            summed = [unravel_key(("next", key)) for key in multi_step.reward_keys]
+            if self.reward_key in summed:
+                self._read_reward_key = ("next", "original_reward")
 
     def _columns(self, buffer: ReplayBuffer) -> tuple[torch.Tensor, torch.Tensor]:
         data = buffer._storage._storage
@@ -363,9 +340,9 @@ class DiscountedReturnToGo(Transform):
         if self._last_write is None or not buffer._storage.initialized:
             return
         first_addr, first_id, last_addr, last_id = self._last_write
-        if last_id - first_id + 1 > buffer._storage.max_size:
-            return  # that batch wrapped over itself
         _, ids = self._columns(buffer)
+        if last_id - first_id + 1 > ids.numel():
+            return  # that batch wrapped over itself
         if ids.numel() <= last_addr or int(ids[first_addr]) != first_id or int(ids[last_addr]) != last_id:
             raise RuntimeError(
                 "DiscountedReturnToGo: the previous batch was not stored where the round-robin writer would "
@@ -374,82 +351,83 @@ class DiscountedReturnToGo(Transform):
             )
 
     # -------------------------------------------------------------- bounds
-    def _append_pending(self, group, reward, address, write_id) -> None:
-        for name, value in zip(_PENDING_FIELDS, (group, reward, address, write_id)):
-            self._pending[name] = torch.cat([self._pending[name], value])
-
-    def _resolve(self, buffer, group, reward, done, terminal, address, write_id, bound) -> None:
-        """Computes the bounds of every episode that ends in this batch, old rows included."""
-        num_rows = group.numel()
-        ended = torch.unique(group[done])
+    def _resolve(
+        self,
+        buffer: ReplayBuffer,
+        group: np.ndarray,
+        reward: np.ndarray,
+        end_code: np.ndarray,
+        write_id: np.ndarray,
+        first_address: int,
+        capacity_rows: int,
+    ) -> np.ndarray:
+        """Bounds every episode that ends in this batch, stored rows included; returns the new rows' bounds."""
         pending = self._pending
-        old_sel = torch.isin(pending["group"], ended)
-        new_sel = torch.isin(group, ended)
-        # Rows of the ended groups: the stored ones first (arrival order), then the new ones.
-        # ``source`` is -1 - (pending index) for stored rows and the row index for new ones.
-        old_idx = old_sel.nonzero().squeeze(-1)
-        new_idx = new_sel.nonzero().squeeze(-1)
-        cand_group = torch.cat([pending["group"][old_idx], group[new_idx]])
-        order = torch.argsort(cand_group, stable=True)
-        cand_group = cand_group[order]
-        cand_reward = torch.cat([pending["reward"][old_idx], reward[new_idx]])[order]
-        cand_done = torch.cat([torch.zeros_like(old_idx, dtype=torch.bool), done[new_idx]])[order]
-        cand_terminal = torch.cat([torch.zeros_like(old_idx, dtype=torch.bool), terminal[new_idx]])[order]
-        cand_source = torch.cat([-1 - old_idx, new_idx])[order]
+        stored = np.isin(pending["group"], group[end_code > 0])
+        # Stored rows of the ending episodes, then all new rows: a stable sort by group keeps time order.
+        rows_group = np.concatenate([pending["group"][stored], group])
+        order = np.argsort(rows_group, kind="stable")
+        rows_group = rows_group[order]
+        rows_reward = np.concatenate([pending["reward"][stored], reward])[order]
+        rows_id = np.concatenate([pending["write_id"][stored], write_id])[order]
+        rows_code = np.concatenate([np.zeros(int(stored.sum()), dtype=np.int8), end_code])[order]
 
-        # Episode segments: a new one starts where the group changes or after a done.
-        count = cand_group.numel()
-        start = torch.ones(count, dtype=torch.bool)
-        start[1:] = (cand_group[1:] != cand_group[:-1]) | cand_done[:-1]
-        last = torch.ones(count, dtype=torch.bool)
+        # Episode segments start where the group changes or after an episode end.
+        count = rows_group.size
+        start = np.ones(count, dtype=bool)
+        start[1:] = (rows_group[1:] != rows_group[:-1]) | (rows_code[:-1] > 0)
+        last = np.ones(count, dtype=bool)
         last[:-1] = start[1:]
-        segment = torch.cumsum(start, 0) - 1
-        seg_done = cand_done[last]
-        seg_terminal = cand_terminal[last]
-        resolved = seg_done[segment]
+        segment = np.cumsum(start) - 1
+        last_rows = np.flatnonzero(last)
+        seg_code = rows_code[last_rows][segment]  # how each row's segment ends (0: not yet)
+        steps_to_end = last_rows[segment] - np.arange(count)
 
-        # Returns of the finished segments (a segment's last row is done); truncated ones are closed by
-        # the reward floor's tail value, or get no bound.
-        values = cand_reward.clone()
         if self.reward_floor is not None:
+            # Close truncated episodes with the floor's value: r_T + gamma * r_min / (1 - gamma).
             tail = self.gamma * self.reward_floor / (1.0 - self.gamma)
-            values = values + (last & ~cand_terminal).to(values.dtype) * tail
-        discounts = (~last).to(values.dtype) * self.gamma
-        returns = discounted_suffix_sum(values[resolved], discounts[resolved])
-        if self.reward_floor is None:
-            returns = torch.where(seg_terminal[segment][resolved], returns, -math.inf)
+            rows_reward = rows_reward + (last & (rows_code == _TRUNCATED)) * tail
+        returns = segment_returns(rows_reward, segment, steps_to_end, last_rows.size, self.gamma)
+        valid = seg_code == _TERMINATED if self.reward_floor is None else seg_code > _RUNNING
+        returns = np.where(valid, returns, -math.inf)
 
-        source = cand_source[resolved]
-        is_new = source >= 0
-        bound[source[is_new]] = returns[is_new]
-        self._fill_storage(buffer, -1 - source[~is_new], returns[~is_new])
+        first_id = int(write_id[0])
+        resolved = seg_code > _RUNNING
+        fresh = resolved & (rows_id >= first_id)
+        bound = np.full(write_id.size, -math.inf)
+        bound[rows_id[fresh] - first_id] = returns[fresh]
+        old = resolved & (rows_id < first_id)
+        self._fill_storage(buffer, rows_id[old], returns[old], first_address - first_id, capacity_rows)
 
-        # New pending: untouched stored rows, unfinished tails of ended groups, new rows of other groups.
-        keep_old = ~old_sel
-        tail_source = cand_source[~resolved]  # only new rows can be unfinished here
-        keep_new = torch.zeros(num_rows, dtype=torch.bool)
-        keep_new[~new_sel] = True
-        keep_new[tail_source] = True
-        keep_new_idx = keep_new.nonzero().squeeze(-1)
-        for name, value in zip(_PENDING_FIELDS, (group, reward, address, write_id)):
-            self._pending[name] = torch.cat([pending[name][keep_old], value[keep_new_idx]])
+        # Still pending: untouched stored rows, then the unfinished rows of this batch.
+        running = ~resolved
+        keep = ~stored
+        self._pending = {
+            "group": np.concatenate([pending["group"][keep], rows_group[running]]),
+            "reward": np.concatenate([pending["reward"][keep], rows_reward[running]]),
+            "write_id": np.concatenate([pending["write_id"][keep], rows_id[running]]),
+        }
+        return bound
 
-    def _fill_storage(self, buffer: ReplayBuffer, pending_idx: torch.Tensor, returns: torch.Tensor) -> None:
-        """Writes bounds of stored rows in place, skipping slots that now hold newer data."""
-        if not pending_idx.numel():
+    def _fill_storage(
+        self, buffer: ReplayBuffer, write_id: np.ndarray, returns: np.ndarray, offset: int, capacity_rows: int
+    ) -> None:
+        """Writes bounds of stored rows in place, skipping slots that now hold other data."""
+        if not write_id.size:
             return
         bound_col, id_col = self._columns(buffer)
-        address = self._pending["address"][pending_idx]
-        alive = id_col[address] == self._pending["write_id"][pending_idx]
-        bound_col[address[alive]] = returns[alive].to(bound_col.dtype)
+        expected = torch.from_numpy(write_id).to(id_col.device)
+        address = (expected + offset) % capacity_rows
+        alive = id_col[address] == expected
+        values = torch.from_numpy(returns).to(device=bound_col.device, dtype=bound_col.dtype)
+        bound_col[address[alive]] = values[alive]
 
     def _forget_overwritten(self, capacity_rows: int) -> None:
         """Drops pending rows that newer data has overwritten: the state never outgrows the storage."""
         if self.num_pending <= capacity_rows:
             return
         alive = self._pending["write_id"] >= self._next_write_id - capacity_rows
-        for name in _PENDING_FIELDS:
-            self._pending[name] = self._pending[name][alive]
+        self._pending = {name: value[alive] for name, value in self._pending.items()}
 
     def __repr__(self) -> str:
         return (
@@ -463,3 +441,8 @@ def _inverse_order(transform: Transform) -> list[Transform]:
     if isinstance(transform, Compose):
         return [t for child in reversed(list(transform.transforms)) for t in _inverse_order(child)]
     return [transform]
+
+
+def _host(value: torch.Tensor, num_rows: int) -> np.ndarray:
+    """A flat host NumPy view (or copy, for device tensors) of a per-row entry."""
+    return value.detach().reshape(num_rows).cpu().numpy()

@@ -1,0 +1,136 @@
+"""Overhead of LowerBoundedTDEstimator over TorchRL's TD0Estimator in one critic update, interleaved.
+
+Two settings from the paper: DDPG on Fetch (batch 5000, 3x256 MLPs, 31-d observation + goal, 4-d action)
+and discrete SAC on Atari (batch 250, Nature-DQN conv net on 4x84x84 frames). Both losses see the same
+batch, bound key included (the stock estimator ignores it), and start from the same weights.
+
+    python benchmarks/bench_estimator.py [--repeats N]
+"""
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+
+import torch
+from common import interleaved
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import OneHot
+from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, ValueOperator
+from torchrl.objectives import DDPGLoss, DiscreteSACLoss
+
+from torchrl_lb import LOWER_BOUND_KEY, lower_bound
+
+
+def ddpg_case(batch: int = 5000, obs: int = 31, act: int = 4):
+    class Critic(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.net = MLP(in_features=obs + act, out_features=1, num_cells=[256, 256, 256])
+
+        def forward(self, observation, action):
+            return self.net(torch.cat([observation, action], -1))
+
+    actor = TensorDictModule(
+        nn.Sequential(MLP(in_features=obs, out_features=act, num_cells=[256, 256, 256]), nn.Tanh()),
+        ["observation"], ["action"],
+    )
+    loss = DDPGLoss(actor, ValueOperator(Critic(), in_keys=["observation", "action"]))
+    loss.make_value_estimator(gamma=0.98)
+    data = TensorDict(
+        {
+            "observation": torch.randn(batch, obs),
+            "action": torch.rand(batch, act) * 2 - 1,
+            LOWER_BOUND_KEY: torch.where(torch.rand(batch, 1) < 0.5, -math.inf, -torch.rand(batch, 1) * 10),
+            "next": {
+                "observation": torch.randn(batch, obs),
+                "reward": -torch.ones(batch, 1),
+                "done": torch.zeros(batch, 1, dtype=torch.bool),
+                "terminated": torch.zeros(batch, 1, dtype=torch.bool),
+            },
+        },
+        [batch],
+    )
+
+    def update(loss_module, optimizer):
+        def step():
+            value_loss, _ = loss_module.loss_value(data)
+            optimizer.zero_grad()
+            value_loss.backward()
+            optimizer.step()
+
+        return step
+
+    return loss, update, lambda m: torch.optim.Adam(m.value_network_params.values(True, True), lr=1e-3)
+
+
+def discrete_sac_case(batch: int = 250, actions: int = 6):
+    def trunk():  # Nature-DQN: 32x8s4, 64x4s2, 64x3s1, fc 512
+        return nn.Sequential(
+            nn.Conv2d(4, 32, 8, 4), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 1),
+            nn.ReLU(), nn.Flatten(), nn.Linear(64 * 7 * 7, 512), nn.ReLU(), nn.Linear(512, actions),
+        )
+
+    actor = ProbabilisticActor(
+        TensorDictModule(trunk(), ["pixels"], ["logits"]), in_keys=["logits"], spec=OneHot(actions),
+        distribution_class=OneHotCategorical, return_log_prob=True,
+    )
+    qvalue = ValueOperator(trunk(), in_keys=["pixels"], out_keys=["action_value"])
+    loss = DiscreteSACLoss(actor, qvalue, action_space="one-hot", num_actions=actions)
+    loss.make_value_estimator(gamma=0.99)
+    index = torch.randint(actions, (batch,))
+    data = TensorDict(
+        {
+            "pixels": torch.rand(batch, 4, 84, 84) * 2 - 1,
+            "action": nn.functional.one_hot(index, actions).float(),
+            LOWER_BOUND_KEY: torch.where(torch.rand(batch, 1) < 0.5, -math.inf, torch.rand(batch, 1) * 10),
+            "next": {
+                "pixels": torch.rand(batch, 4, 84, 84) * 2 - 1,
+                "reward": torch.rand(batch, 1),
+                "done": torch.zeros(batch, 1, dtype=torch.bool),
+                "terminated": torch.zeros(batch, 1, dtype=torch.bool),
+            },
+        },
+        [batch],
+    )
+
+    def update(loss_module, optimizer):
+        def step():
+            out = loss_module(data)
+            total = out["loss_qvalue"] + out["loss_actor"] + out["loss_alpha"]
+            optimizer.zero_grad()
+            total.backward()
+            optimizer.step()
+
+        return step
+
+    return loss, update, lambda m: torch.optim.Adam(m.parameters(), lr=5e-4)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=30)
+    args = parser.parse_args(argv)
+    print("| setting | stock TD0 (ms/update) | lower-bounded (ms/update) | ratio |")
+    print("|---|---|---|---|")
+    for name, case, repeats in (
+        ("DDPG critic update, batch 5000, 3x256 MLP", ddpg_case, args.repeats),
+        ("discrete SAC update, batch 250, Nature-DQN conv", discrete_sac_case, max(5, args.repeats // 3)),
+    ):
+        torch.manual_seed(0)
+        stock, make_update, make_optim = case()
+        bounded = lower_bound(copy.deepcopy(stock))
+        times = interleaved(
+            {"stock": make_update(stock, make_optim(stock)), "bounded": make_update(bounded, make_optim(bounded))},
+            repeats=repeats,
+        )
+        print(
+            f"| {name} | {times['stock'] * 1e3:.2f} | {times['bounded'] * 1e3:.2f} | "
+            f"{times['bounded'] / times['stock']:.3f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
