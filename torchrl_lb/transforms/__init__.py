@@ -1,5 +1,4 @@
 """Replay-buffer transforms that make lower bounds at write time."""
-from torchrl_lb.transforms.discounting import discounted_suffix_sum, segment_returns
 from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
-__all__ = ["DiscountedReturnToGo", "discounted_suffix_sum", "segment_returns"]
+__all__ = ["DiscountedReturnToGo"]

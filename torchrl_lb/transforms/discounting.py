@@ -1,56 +1,121 @@
-"""Vectorised discounted return-to-go over many concatenated episodes (host-side NumPy kernels).
+"""Discounted return-to-go of many episodes at once, in one compiled pass.
 
-These run on the small per-transition arrays of the replay-buffer bookkeeping, where NumPy's per-call cost
-is a fraction of PyTorch's; neither kernel loops over steps.
+The write path of :class:`~torchrl_lb.DiscountedReturnToGo` runs once per ``extend`` on a few thousand rows.
+Expressed with array operations it takes some eighty NumPy or PyTorch calls whose fixed cost dominates; one
+``numba``-compiled pass does the same work in a few microseconds, with the exact recursion
+``G_t = r_t + gamma * G_{t+1}`` (no ``gamma ** -t`` rescaling that could overflow or cancel on long
+episodes). There is no Python loop over steps or environments.
+
+Rows are described by ``keys`` (int64 ``[n, 2]``: group, write id; a group is one trajectory or env) and
+``rewards`` (float64 ``[n]``).
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
+from numba import njit
 
-__all__ = ["discounted_suffix_sum", "segment_returns"]
+__all__ = ["GROUP", "WRITE_ID", "RUNNING", "TRUNCATED", "TERMINATED", "resolve_episodes", "write_bounds"]
 
-# Largest exponent for which gamma ** -steps stays far from float64 overflow (e^709).
-_MAX_LOG_WEIGHT = 600.0
+#: Columns of a row's keys.
+GROUP, WRITE_ID = 0, 1
+#: End codes of a row: its episode goes on, ends by time limit, or terminates here.
+RUNNING, TRUNCATED, TERMINATED = 0, 1, 2
 
 
-def discounted_suffix_sum(values: np.ndarray, discounts: np.ndarray) -> np.ndarray:
-    """Solves ``G[k] = values[k] + discounts[k] * G[k + 1]`` (``G[n] = 0``) for a flat float64 sequence.
+@njit(cache=True, nogil=True)
+def resolve_episodes(
+    pending_keys: np.ndarray,
+    pending_rewards: np.ndarray,
+    keys: np.ndarray,
+    rewards: np.ndarray,
+    code: np.ndarray,
+    new_order: np.ndarray,
+    gamma: float,
+    truncation_value: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Bounds for every episode that has ended, from the rows still pending and a new batch.
 
-    ``discounts[k]`` is ``gamma`` inside an episode and ``0`` on its last step, so one call handles any number
-    of concatenated episodes. A parallel (Hillis-Steele) scan: ``ceil(log2(longest episode))`` rounds of
-    whole-array operations.
+    Args:
+        pending_keys, pending_rewards: stored rows whose episode had not ended, sorted by group, each group
+            in time order.
+        keys, rewards, code: the new rows (each group in time order; groups may interleave) and their end
+            codes.
+        new_order: a stable argsort of the new rows by group (NumPy's adaptive sort is the fastest here).
+        gamma: the discount.
+        truncation_value: ``r_min / (1 - gamma)`` closes a truncated episode's tail; NaN gives it no bound.
+
+    Returns:
+        the new rows' bounds (``-inf`` where the episode goes on, or was truncated without a floor), the write
+        ids and bounds of the pending rows whose episode ended, and the keys and rewards of the rows still
+        pending (sorted by group, each group in time order).
     """
-    total = np.array(values, dtype=np.float64)
-    link = np.array(discounts, dtype=np.float64)
-    shift = 1
-    while shift < total.size and link.any():
-        total[:-shift] += link[:-shift] * total[shift:]
-        link[:-shift] = link[:-shift] * link[shift:]
-        link[-shift:] = 0.0
-        shift *= 2
-    return total
+    num_old, num_new = pending_keys.shape[0], keys.shape[0]
+    count = num_old + num_new
+    # Merge the new rows, stably sorted by group, into the sorted pending rows.
+    row_keys = np.empty((count, 2), dtype=np.int64)
+    row_rewards = np.empty(count, dtype=np.float64)
+    row_code = np.empty(count, dtype=np.int8)
+    i = j = 0
+    for k in range(count):
+        if j == num_new or (i < num_old and pending_keys[i, GROUP] <= keys[new_order[j], GROUP]):
+            row_keys[k, GROUP], row_keys[k, WRITE_ID] = pending_keys[i, GROUP], pending_keys[i, WRITE_ID]
+            row_rewards[k] = pending_rewards[i]
+            row_code[k] = RUNNING
+            i += 1
+        else:
+            m = new_order[j]
+            row_keys[k, GROUP], row_keys[k, WRITE_ID] = keys[m, GROUP], keys[m, WRITE_ID]
+            row_rewards[k] = rewards[m]
+            row_code[k] = code[m]
+            j += 1
+
+    # One backward pass: G_t = r_t + gamma * G_{t+1}, restarted at every episode end.
+    first_new_id = keys[0, WRITE_ID]
+    new_bound = np.full(num_new, -np.inf)
+    old_id = np.empty(num_old, dtype=np.int64)
+    old_bound = np.empty(num_old, dtype=np.float64)
+    running = np.empty(count, dtype=np.bool_)
+    num_ended_old = num_running = 0
+    ret, ended, valid = 0.0, False, False
+    for k in range(count - 1, -1, -1):
+        if k == count - 1 or row_keys[k + 1, GROUP] != row_keys[k, GROUP] or row_code[k] != RUNNING:
+            ended = row_code[k] != RUNNING
+            has_tail = row_code[k] == TRUNCATED and not np.isnan(truncation_value)
+            valid = row_code[k] == TERMINATED or has_tail
+            ret = truncation_value if has_tail else 0.0
+        ret = row_rewards[k] + gamma * ret
+        running[k] = not ended
+        if not ended:
+            num_running += 1
+            continue
+        bound = ret if valid else -np.inf
+        position = row_keys[k, WRITE_ID] - first_new_id
+        if position >= 0:
+            new_bound[position] = bound
+        else:
+            old_id[num_ended_old] = row_keys[k, WRITE_ID]
+            old_bound[num_ended_old] = bound
+            num_ended_old += 1
+
+    still_keys = np.empty((num_running, 2), dtype=np.int64)
+    still_rewards = np.empty(num_running, dtype=np.float64)
+    n = 0
+    for k in range(count):
+        if running[k]:
+            still_keys[n, GROUP], still_keys[n, WRITE_ID] = row_keys[k, GROUP], row_keys[k, WRITE_ID]
+            still_rewards[n] = row_rewards[k]
+            n += 1
+    return new_bound, old_id[:num_ended_old], old_bound[:num_ended_old], still_keys, still_rewards
 
 
-def segment_returns(
-    rewards: np.ndarray, segment: np.ndarray, steps_to_end: np.ndarray, num_segments: int, gamma: float
-) -> np.ndarray:
-    """Discounted return-to-go of every row of episodes laid end to end (float64).
-
-    ``segment`` numbers the episodes in order and ``steps_to_end`` counts the steps from a row to its
-    episode's last row. The returns are ``gamma ** q * cumsum(gamma ** -q * r)`` on a
-    ``[num_segments, longest]`` grid: each episode is summed on its own row from its last step backwards,
-    so no episode's sum cancels against another's and terms are added smallest first. Episodes too long
-    for ``gamma ** -q`` in float64, or too uneven for the grid, go to :func:`discounted_suffix_sum`.
-    """
-    if gamma == 0.0:
-        return np.array(rewards, dtype=np.float64)
-    longest = int(steps_to_end.max()) + 1
-    log_gamma = math.log(gamma)
-    if -log_gamma * longest > _MAX_LOG_WEIGHT or num_segments * longest > 4 * rewards.size + 4096:
-        return discounted_suffix_sum(rewards, np.where(steps_to_end > 0, gamma, 0.0))
-    weight = np.exp(steps_to_end * -log_gamma)  # gamma ** -q
-    grid = np.zeros((num_segments, longest))
-    grid[segment, steps_to_end] = rewards * weight
-    return np.cumsum(grid, axis=1)[segment, steps_to_end] / weight
+@njit(cache=True, nogil=True)
+def write_bounds(
+    bound_column: np.ndarray, id_column: np.ndarray, write_id: np.ndarray, bound: np.ndarray, offset: int,
+    capacity: int,
+) -> None:
+    """Writes ``bound`` into flat storage columns at ``(write_id + offset) % capacity``, skipping every slot
+    whose stored write id shows it now holds other data (it was overwritten)."""
+    for k in range(write_id.shape[0]):
+        address = (write_id[k] + offset) % capacity
+        if id_column[address] == write_id[k]:
+            bound_column[address] = bound[k]

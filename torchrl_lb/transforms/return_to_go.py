@@ -12,6 +12,10 @@ it in the replay buffer next to each transition, as the authors' original implem
 
 Unlike TorchRL's :class:`~torchrl.envs.transforms.Reward2GoTransform`, which treats the tail of every batch and
 every truncation as a termination (and so over-estimates with negative rewards), these are true lower bounds.
+
+The transform keeps the rows of unfinished episodes (group, write id, reward) on the host; on each write one
+compiled pass (:mod:`torchrl_lb.transforms.discounting`) merges the new rows in, computes the returns of the
+episodes that ended and writes them into storage, checking each slot's write id first.
 """
 from __future__ import annotations
 
@@ -29,14 +33,9 @@ from torchrl.data.replay_buffers.writers import RoundRobinWriter
 from torchrl.envs.transforms import Compose, MultiStepTransform, Transform
 
 from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_ID_KEY
-from torchrl_lb.transforms.discounting import segment_returns
+from torchrl_lb.transforms.discounting import WRITE_ID, resolve_episodes, write_bounds
 
 __all__ = ["DiscountedReturnToGo"]
-
-_PENDING_FIELDS = ("group", "reward", "write_id")
-_PENDING_DTYPES = {"group": np.int64, "reward": np.float64, "write_id": np.int64}
-# End-of-episode codes of a row.
-_RUNNING, _TRUNCATED, _TERMINATED = 0, 1, 2
 
 
 class DiscountedReturnToGo(Transform):
@@ -73,8 +72,11 @@ class DiscountedReturnToGo(Transform):
 
     The buffer must use a 1-D :class:`~torchrl.data.replay_buffers.TensorStorage` (``LazyTensorStorage``,
     ``LazyMemmapStorage``) and a round-robin writer: the defaults of ``ReplayBuffer``,
-    ``TensorDictReplayBuffer`` and ``TensorDictPrioritizedReplayBuffer``. The pending episodes are part of
-    the transform's ``state_dict``, which the buffer's ``state_dict``/``dumps`` include.
+    ``TensorDictReplayBuffer`` and ``TensorDictPrioritizedReplayBuffer``. One instance serves one buffer.
+    The pending episodes are part of the transform's ``state_dict``, which the buffer's
+    ``state_dict``/``dumps`` include. Next to a :class:`~torchrl.envs.MultiStepTransform`, list this transform
+    first, ``Compose(DiscountedReturnToGo(g), MultiStepTransform(n, g))``: a ``Compose`` inverts in reverse,
+    so the return is computed on the rows as they are stored.
 
     Examples:
         >>> import torch
@@ -134,13 +136,16 @@ class DiscountedReturnToGo(Transform):
         self.bound_key = unravel_key(bound_key)
         self.reward_floor = None if reward_floor is None else float(reward_floor)
         self._buffer_ref: weakref.ref | None = None
+        self._bound_caller: int | None = None  # id() of the Compose that runs this transform
         self._read_reward_key = self.reward_key
         self._reset_state()
 
     # ------------------------------------------------------------------ state
     def _reset_state(self) -> None:
-        # Transitions written whose episode has not ended: per-row arrays, each episode in time order.
-        self._pending = {name: np.zeros(0, dtype=dtype) for name, dtype in _PENDING_DTYPES.items()}
+        # Rows written whose episode has not ended: (group, write id) and reward, sorted by group, each
+        # episode in time order.
+        self._pending_keys = np.zeros((0, 2), dtype=np.int64)
+        self._pending_rewards = np.zeros(0, dtype=np.float64)
         self._next_write_id = 0
         self._num_envs: int | None = None  # envs followed by position (no trajectory ids)
         self._last_write: tuple[int, int, int, int] | None = None  # (first addr, first id, last addr, last id)
@@ -148,28 +153,36 @@ class DiscountedReturnToGo(Transform):
     def get_extra_state(self) -> dict[str, Any]:
         """The pending episodes, so that a buffer restored from ``state_dict``/``dumps`` loses nothing."""
         return {
-            "pending": {name: torch.from_numpy(value.copy()) for name, value in self._pending.items()},
+            "pending_keys": torch.from_numpy(self._pending_keys.copy()),
+            "pending_rewards": torch.from_numpy(self._pending_rewards.copy()),
             "next_write_id": self._next_write_id,
             "num_envs": -1 if self._num_envs is None else self._num_envs,
             "last_write": list(self._last_write) if self._last_write is not None else [],
         }
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
-        pending = state["pending"]
-        if set(pending) != set(_PENDING_FIELDS) or len({len(v) for v in pending.values()}) != 1:
-            raise ValueError(f"Corrupt DiscountedReturnToGo state: pending fields {sorted(pending)}.")
-        self._pending = {
-            name: np.array(pending[name].cpu().numpy(), dtype=dtype) for name, dtype in _PENDING_DTYPES.items()
-        }
+        keys, rewards = state["pending_keys"], state["pending_rewards"]
+        if keys.dtype != torch.int64 or keys.ndim != 2 or keys.shape[1] != 2 or rewards.shape != keys.shape[:1]:
+            raise ValueError(
+                f"Corrupt DiscountedReturnToGo state: pending keys of shape {tuple(keys.shape)} ({keys.dtype}) "
+                f"and rewards of shape {tuple(rewards.shape)}; expected [N, 2] int64 and [N]."
+            )
+        self._pending_keys = keys.cpu().numpy().copy()
+        self._pending_rewards = rewards.cpu().numpy().astype(np.float64)
         self._next_write_id = int(state["next_write_id"])
         self._num_envs = None if int(state["num_envs"]) < 0 else int(state["num_envs"])
         last_write = state["last_write"]
         self._last_write = tuple(int(v) for v in last_write) if len(last_write) else None
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = super().__getstate__()
+        state["_buffer_ref"] = state["_bound_caller"] = None  # re-bound on first use
+        return state
+
     @property
     def num_pending(self) -> int:
         """How many stored transitions still wait for their episode to end."""
-        return int(self._pending["group"].size)
+        return len(self._pending_rewards)
 
     # ------------------------------------------------------------ TorchRL API
     def set_container(self, container: Transform | Any) -> None:
@@ -205,14 +218,15 @@ class DiscountedReturnToGo(Transform):
         write_id = np.arange(first_id, first_id + num_rows)
 
         # Everything is validated; from here on the batch is accepted and state may change.
-        if end_code.any():
-            bound = self._resolve(buffer, group, reward, end_code, write_id, first_address, capacity_rows)
-        else:
-            bound = np.full(num_rows, -math.inf)
-            for name, value in zip(_PENDING_FIELDS, (group, reward, write_id)):
-                self._pending[name] = np.concatenate([self._pending[name], value])
-        last_address = (first_address + num_rows - 1) % capacity_rows
-        self._last_write = (first_address, first_id, last_address, first_id + num_rows - 1)
+        floor_value = math.nan if self.reward_floor is None else self.reward_floor / (1.0 - self.gamma)
+        bound, old_id, old_bound, self._pending_keys, self._pending_rewards = resolve_episodes(
+            self._pending_keys, self._pending_rewards, np.column_stack((group, write_id)), reward, end_code,
+            np.argsort(group, kind="stable"), self.gamma, floor_value,
+        )
+        self._fill_storage(buffer, old_id, old_bound, first_address - first_id, capacity_rows)
+        self._last_write = (
+            first_address, first_id, (first_address + num_rows - 1) % capacity_rows, first_id + num_rows - 1
+        )
         self._next_write_id += num_rows
         self._forget_overwritten(capacity_rows)
         bound_entry = torch.from_numpy(bound).to(device=reward_entry.device, dtype=reward_entry.dtype)
@@ -240,17 +254,17 @@ class DiscountedReturnToGo(Transform):
                     f"DiscountedReturnToGo expects one {name} per transition: got shape "
                     f"{tuple(value.shape)} for a batch of shape {tuple(tensordict.batch_size)}."
                 )
-        reward = _host(reward_entry, num_rows).astype(np.float64)
-        if np.isnan(reward).any():
-            raise ValueError("DiscountedReturnToGo: the batch has NaN rewards; nothing was written.")
-        done = _host(done, num_rows).astype(bool)
+        reward = _host(reward_entry, np.float64)
+        if not math.isfinite(reward.sum()):
+            raise ValueError("DiscountedReturnToGo: the batch has NaN or infinite rewards; nothing was written.")
+        done = _host(done, bool)
         terminated = tensordict.get(self.terminated_key, None)
         if terminated is not None:
-            terminated = _host(terminated, num_rows).astype(bool)
+            terminal = done & _host(terminated, bool)
         else:
             truncated = tensordict.get(self.truncated_key, None)
-            terminated = done if truncated is None else ~_host(truncated, num_rows).astype(bool)
-        end_code = done.astype(np.int8) * (1 + terminated.astype(np.int8))
+            terminal = done if truncated is None else done & ~_host(truncated, bool)
+        end_code = done.view(np.int8) + terminal.view(np.int8)
         return reward_entry, reward, end_code
 
     def _groups(self, tensordict: TensorDictBase, batch_shape: torch.Size) -> np.ndarray:
@@ -263,7 +277,7 @@ class DiscountedReturnToGo(Transform):
                     f"DiscountedReturnToGo expects one trajectory id per transition under {self.traj_key}, "
                     f"got shape {tuple(traj.shape)} for a batch of shape {tuple(batch_shape)}."
                 )
-            return _host(traj, num_rows).astype(np.int64)
+            return _host(traj, np.int64)
         steps = batch_shape[-1] if len(batch_shape) else 1
         num_envs = num_rows // steps
         if self._num_envs is not None and num_envs != self._num_envs and self.num_pending:
@@ -278,11 +292,23 @@ class DiscountedReturnToGo(Transform):
 
     # ------------------------------------------------------------- storage
     def _bound_buffer(self) -> ReplayBuffer:
+        """The buffer this transform back-fills, found on first use.
+
+        The Compose running this transform is that buffer's: if another one calls later, this instance was
+        handed to a second buffer, whose rows it would write into the first one's storage.
+        """
+        caller = sys._getframe(2).f_locals.get("self")  # _inv_call's caller
         buffer = None if self._buffer_ref is None else self._buffer_ref()
         if buffer is None:
             buffer = self._find_buffer()
             self._check_buffer(buffer)
             self._buffer_ref = weakref.ref(buffer)
+            self._bound_caller = id(caller)
+        elif id(caller) != self._bound_caller:
+            raise RuntimeError(
+                "This DiscountedReturnToGo already serves another replay buffer, whose storage it back-fills; "
+                "give each buffer its own instance."
+            )
         return buffer
 
     def _find_buffer(self) -> ReplayBuffer:
@@ -290,7 +316,7 @@ class DiscountedReturnToGo(Transform):
 
         TorchRL does not hand replay-buffer transforms their buffer, and back-filling needs its storage.
         """
-        frame = sys._getframe(2)
+        frame = sys._getframe(3)
         while frame is not None:
             candidate = frame.f_locals.get("self")
             if isinstance(candidate, ReplayBuffer):
@@ -331,19 +357,21 @@ class DiscountedReturnToGo(Transform):
             if self.reward_key in summed:
                 self._read_reward_key = ("next", "original_reward")
 
-    def _columns(self, buffer: ReplayBuffer) -> tuple[torch.Tensor, torch.Tensor]:
-        data = buffer._storage._storage
-        return data.get(self.bound_key).view(-1), data.get(WRITE_ID_KEY).view(-1)
+    @staticmethod
+    def _column(buffer: ReplayBuffer, key: NestedKey) -> np.ndarray | torch.Tensor:
+        """A flat view of one stored entry: a NumPy view on the CPU, else the device tensor."""
+        column = buffer._storage._storage.get(key).view(-1)
+        return column.numpy() if column.device.type == "cpu" else column
 
     def _check_last_write(self, buffer: ReplayBuffer) -> None:
         """Fails loudly if the previous batch did not land where this transform predicted."""
         if self._last_write is None or not buffer._storage.initialized:
             return
         first_addr, first_id, last_addr, last_id = self._last_write
-        _, ids = self._columns(buffer)
-        if last_id - first_id + 1 > ids.numel():
+        ids = self._column(buffer, WRITE_ID_KEY)
+        if last_id - first_id + 1 > len(ids):
             return  # that batch wrapped over itself
-        if ids.numel() <= last_addr or int(ids[first_addr]) != first_id or int(ids[last_addr]) != last_id:
+        if len(ids) <= last_addr or int(ids[first_addr]) != first_id or int(ids[last_addr]) != last_id:
             raise RuntimeError(
                 "DiscountedReturnToGo: the previous batch was not stored where the round-robin writer would "
                 "put it. Is a transform after it on write changing the batch, or is the buffer written to "
@@ -351,83 +379,26 @@ class DiscountedReturnToGo(Transform):
             )
 
     # -------------------------------------------------------------- bounds
-    def _resolve(
-        self,
-        buffer: ReplayBuffer,
-        group: np.ndarray,
-        reward: np.ndarray,
-        end_code: np.ndarray,
-        write_id: np.ndarray,
-        first_address: int,
-        capacity_rows: int,
-    ) -> np.ndarray:
-        """Bounds every episode that ends in this batch, stored rows included; returns the new rows' bounds."""
-        pending = self._pending
-        stored = np.isin(pending["group"], group[end_code > 0])
-        # Stored rows of the ending episodes, then all new rows: a stable sort by group keeps time order.
-        rows_group = np.concatenate([pending["group"][stored], group])
-        order = np.argsort(rows_group, kind="stable")
-        rows_group = rows_group[order]
-        rows_reward = np.concatenate([pending["reward"][stored], reward])[order]
-        rows_id = np.concatenate([pending["write_id"][stored], write_id])[order]
-        rows_code = np.concatenate([np.zeros(int(stored.sum()), dtype=np.int8), end_code])[order]
-
-        # Episode segments start where the group changes or after an episode end.
-        count = rows_group.size
-        start = np.ones(count, dtype=bool)
-        start[1:] = (rows_group[1:] != rows_group[:-1]) | (rows_code[:-1] > 0)
-        last = np.ones(count, dtype=bool)
-        last[:-1] = start[1:]
-        segment = np.cumsum(start) - 1
-        last_rows = np.flatnonzero(last)
-        seg_code = rows_code[last_rows][segment]  # how each row's segment ends (0: not yet)
-        steps_to_end = last_rows[segment] - np.arange(count)
-
-        if self.reward_floor is not None:
-            # Close truncated episodes with the floor's value: r_T + gamma * r_min / (1 - gamma).
-            tail = self.gamma * self.reward_floor / (1.0 - self.gamma)
-            rows_reward = rows_reward + (last & (rows_code == _TRUNCATED)) * tail
-        returns = segment_returns(rows_reward, segment, steps_to_end, last_rows.size, self.gamma)
-        valid = seg_code == _TERMINATED if self.reward_floor is None else seg_code > _RUNNING
-        returns = np.where(valid, returns, -math.inf)
-
-        first_id = int(write_id[0])
-        resolved = seg_code > _RUNNING
-        fresh = resolved & (rows_id >= first_id)
-        bound = np.full(write_id.size, -math.inf)
-        bound[rows_id[fresh] - first_id] = returns[fresh]
-        old = resolved & (rows_id < first_id)
-        self._fill_storage(buffer, rows_id[old], returns[old], first_address - first_id, capacity_rows)
-
-        # Still pending: untouched stored rows, then the unfinished rows of this batch.
-        running = ~resolved
-        keep = ~stored
-        self._pending = {
-            "group": np.concatenate([pending["group"][keep], rows_group[running]]),
-            "reward": np.concatenate([pending["reward"][keep], rows_reward[running]]),
-            "write_id": np.concatenate([pending["write_id"][keep], rows_id[running]]),
-        }
-        return bound
-
     def _fill_storage(
         self, buffer: ReplayBuffer, write_id: np.ndarray, returns: np.ndarray, offset: int, capacity_rows: int
     ) -> None:
         """Writes bounds of stored rows in place, skipping slots that now hold other data."""
         if not write_id.size:
             return
-        bound_col, id_col = self._columns(buffer)
-        expected = torch.from_numpy(write_id).to(id_col.device)
-        address = (expected + offset) % capacity_rows
-        alive = id_col[address] == expected
-        values = torch.from_numpy(returns).to(device=bound_col.device, dtype=bound_col.dtype)
-        bound_col[address[alive]] = values[alive]
+        bound_col, id_col = self._column(buffer, self.bound_key), self._column(buffer, WRITE_ID_KEY)
+        if isinstance(bound_col, np.ndarray) and isinstance(id_col, np.ndarray):
+            write_bounds(bound_col, id_col, write_id, returns, offset, capacity_rows)
+            return
+        # Storage on an accelerator: the same guarded write with tensor indexing.
+        address = torch.from_numpy((write_id + offset) % capacity_rows).to(id_col.device)
+        alive = id_col[address] == torch.from_numpy(write_id).to(id_col.device)
+        bound_col[address[alive]] = torch.from_numpy(returns).to(bound_col)[alive.to(bound_col.device)]
 
     def _forget_overwritten(self, capacity_rows: int) -> None:
         """Drops pending rows that newer data has overwritten: the state never outgrows the storage."""
-        if self.num_pending <= capacity_rows:
-            return
-        alive = self._pending["write_id"] >= self._next_write_id - capacity_rows
-        self._pending = {name: value[alive] for name, value in self._pending.items()}
+        if self.num_pending > capacity_rows:
+            alive = self._pending_keys[:, WRITE_ID] >= self._next_write_id - capacity_rows
+            self._pending_keys, self._pending_rewards = self._pending_keys[alive], self._pending_rewards[alive]
 
     def __repr__(self) -> str:
         return (
@@ -443,6 +414,6 @@ def _inverse_order(transform: Transform) -> list[Transform]:
     return [transform]
 
 
-def _host(value: torch.Tensor, num_rows: int) -> np.ndarray:
-    """A flat host NumPy view (or copy, for device tensors) of a per-row entry."""
-    return value.detach().reshape(num_rows).cpu().numpy()
+def _host(value: torch.Tensor, dtype: type) -> np.ndarray:
+    """A flat host NumPy array of a per-row entry (a view when it is already on the CPU with that dtype)."""
+    return value.numpy(force=True).reshape(-1).astype(dtype, copy=False)

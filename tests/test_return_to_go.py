@@ -1,0 +1,826 @@
+"""Randomized tests of ``DiscountedReturnToGo`` against the independent reference in ``rtg_reference``.
+
+After every ``extend``/``add`` the bound stored in each live storage slot is compared with what the
+spec says it must be (float tolerance, ``-inf == -inf``), across buffer classes, storages, ways of
+attaching the transform, batch layouts, ring-buffer wrap-around, reward floors, MultiStep, checkpoint
+round trips and bad input.
+"""
+from __future__ import annotations
+
+import copy
+import itertools
+import random
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import (
+    LazyMemmapStorage,
+    LazyTensorStorage,
+    ReplayBuffer,
+    TensorDictPrioritizedReplayBuffer,
+    TensorDictReplayBuffer,
+)
+from torchrl.envs import Compose, MultiStepTransform, TransformedEnv
+
+from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
+
+try:
+    from rtg_reference import (
+        Batch,
+        MultiStepDelay,
+        ReferenceBuffer,
+        Step,
+        batch_to_tensordict,
+        close,
+        f32,
+        flatten,
+        generate_layout,
+    )
+except ImportError:  # tests/ imported as a package
+    from tests.rtg_reference import (
+        Batch,
+        MultiStepDelay,
+        ReferenceBuffer,
+        Step,
+        batch_to_tensordict,
+        close,
+        f32,
+        flatten,
+        generate_layout,
+    )
+
+NEG_INF = float("-inf")
+RB_CLASSES = ("rb", "tdrb", "tdprb")
+STORAGES = ("lazy", "memmap")
+ATTACH = ("transform", "compose", "append")
+COMBOS = list(itertools.product(RB_CLASSES, STORAGES, ATTACH))
+_mm_counter = itertools.count()
+
+
+# --------------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------------
+
+
+def make_storage(kind, capacity, tmp_path):
+    if kind == "lazy":
+        return LazyTensorStorage(capacity)
+    return LazyMemmapStorage(capacity, scratch_dir=tmp_path / f"mm{next(_mm_counter)}")
+
+
+def make_rb(cls, storage, capacity, tmp_path, transforms, attach="compose"):
+    """A buffer whose write-time transforms are ``transforms`` (a list, Compose order)."""
+    st = make_storage(storage, capacity, tmp_path)
+    if cls == "rb":
+        ctor = ReplayBuffer
+    elif cls == "tdrb":
+        ctor = TensorDictReplayBuffer
+    elif cls == "tdprb":
+
+        def ctor(**kw):
+            return TensorDictPrioritizedReplayBuffer(alpha=0.7, beta=0.5, **kw)
+
+    else:
+        raise ValueError(cls)
+    if attach == "transform":
+        assert len(transforms) == 1
+        return ctor(storage=st, transform=transforms[0])
+    if attach == "compose":
+        return ctor(storage=st, transform=Compose(*transforms))
+    if attach == "append":
+        rb = ctor(storage=st)
+        for t in transforms:
+            rb.append_transform(t)
+        return rb
+    raise ValueError(attach)
+
+
+def stored(rb):
+    """All live slots of the storage, in storage (slot) order."""
+    return rb.storage[:]
+
+
+def describe(item):
+    def one(s: Step):
+        flags = "T" if s.terminated else ("t" if s.truncated else ("D" if s.done else "."))
+        return f"env{s.env}/ep{s.episode}/t{s.t}/id{s.traj_id}/r{s.reward:g}/{flags}"
+
+    if isinstance(item, list):
+        return "[" + ", ".join(one(s) for s in item) + "]"
+    return one(item)
+
+
+def check(rb, ref, ctx="", bound_key=LOWER_BOUND_KEY, reward_key=("next", "reward"), dtype=torch.float32):
+    assert len(rb) == len(ref), f"{ctx}: len(rb)={len(rb)} but reference has {len(ref)} live slots"
+    if len(ref) == 0:
+        return
+    data = stored(rb)
+    assert bound_key in data.keys(True, True), f"{ctx}: bound key {bound_key!r} missing from storage"
+    b = data.get(bound_key)
+    r = data.get(reward_key)
+    assert b.shape == r.shape, f"{ctx}: bound shape {tuple(b.shape)} != reward shape {tuple(r.shape)}"
+    assert b.dtype == dtype, f"{ctx}: bound dtype {b.dtype} != {dtype}"
+    actual = b.reshape(-1).tolist()
+    expected = flatten(ref.expected())
+    assert len(actual) == len(expected), f"{ctx}: {len(actual)} stored values, expected {len(expected)}"
+    bad = [i for i, (a, e) in enumerate(zip(actual, expected)) if not close(a, e)]
+    if bad:
+        per_slot = len(expected) // len(ref)
+        steps = ref.expected_steps()
+        lines = []
+        for i in bad[:8]:
+            slot, j = divmod(i, per_slot)
+            item = steps[slot]
+            step = item[j] if isinstance(item, list) else item
+            lines.append(f"  slot {slot}[{j}] {describe(step)}: expected {expected[i]!r}, stored {actual[i]!r}")
+        raise AssertionError(
+            f"{ctx}: {len(bad)} of {len(expected)} stored bounds differ from the reference:\n" + "\n".join(lines)
+        )
+
+
+def choose_capacity(rng, max_items, total_items):
+    """Mostly small enough to wrap around (several times), sometimes big enough never to."""
+    u = rng.random()
+    if u < 0.15:
+        return total_items + rng.randint(0, 5)
+    if u < 0.5:
+        return max_items + rng.randint(0, 3)
+    return max_items + rng.randint(0, max(1, total_items // 3))
+
+
+def drive(rbs, ref, lay, batches, ctx, td_kwargs=None, add_rng=None, sample_rng=None):
+    """Write ``batches`` into every buffer of ``rbs`` and check them all after each write.
+
+    With ``sample_rng``, buffers are also sampled now and then between writes (and prioritized ones
+    get their priorities updated), which must not disturb the bounds.
+    """
+    td_kwargs = td_kwargs or {}
+    for i, b in enumerate(batches):
+        if sample_rng is not None and sample_rng.random() < 0.3:
+            for rb in rbs:
+                if len(rb):
+                    sample = rb.sample(min(5, len(rb)))
+                    if isinstance(rb, TensorDictPrioritizedReplayBuffer):
+                        sample.set("td_error", torch.rand(sample.shape) + 0.1)
+                        rb.update_tensordict_priority(sample)
+        for rb in rbs:
+            td = batch_to_tensordict(b, has_traj=lay.has_traj, **td_kwargs)
+            if b.layout == "add":
+                rb.add(td)
+            elif add_rng is not None and b.layout in ("flat", "t") and add_rng.random() < 0.5:
+                # the same rows, one rb.add (batch_size []) at a time
+                for s in b.rows:
+                    rb.add(batch_to_tensordict(Batch("add", [s]), has_traj=lay.has_traj, **td_kwargs))
+            else:
+                rb.extend(td)
+        ref.extend(b.items())
+        for k, rb in enumerate(rbs):
+            check(rb, ref, ctx=f"{ctx} buffer#{k} after write {i}", **_check_kwargs(td_kwargs))
+
+
+def _check_kwargs(td_kwargs):
+    out = {}
+    if "reward_key" in td_kwargs:
+        out["reward_key"] = td_kwargs["reward_key"]
+    if "reward_dtype" in td_kwargs:
+        out["dtype"] = td_kwargs["reward_dtype"]
+    return out
+
+
+def check_sample(rb, ref, ctx, bound_key=LOWER_BOUND_KEY):
+    if len(rb) == 0:
+        return
+    k = min(7, len(rb))
+    sample, info = rb.sample(k, return_info=True)
+    assert bound_key in sample.keys(True, True), f"{ctx}: rb.sample() lacks the bound key"
+    assert sample.get(bound_key).shape == sample.get(("next", "reward")).shape
+    idx = torch.as_tensor(info["index"]).reshape(-1)
+    expected = ref.expected()
+    for j, slot in enumerate(idx.tolist()):
+        want = expected[slot] if isinstance(expected[slot], list) else [expected[slot]]
+        got = sample.get(bound_key)[j].reshape(-1).tolist()
+        assert all(close(a, e) for a, e in zip(got, want)), f"{ctx}: sampled slot {slot}: {got} vs {want}"
+
+
+# --------------------------------------------------------------------------------------------------
+# the reference itself, on hand-computed numbers
+# --------------------------------------------------------------------------------------------------
+
+
+def _steps(rewards, end, episode=0, env=0, traj_id=0, start_t=0):
+    out = []
+    n = len(rewards)
+    for k, r in enumerate(rewards):
+        last = end is not None and k == n - 1
+        out.append(
+            Step(
+                env=env,
+                episode=episode,
+                t=start_t + k,
+                traj_id=traj_id,
+                reward=float(r),
+                done=last,
+                terminated=last and end == "terminated",
+                truncated=last and end == "truncated",
+                obs=float(start_t + k),
+            )
+        )
+    return out
+
+
+def test_reference_hand_computed():
+    ref = ReferenceBuffer(10, 0.5)
+    ref.extend(_steps([1, 2, 3], "terminated"))
+    assert ref.expected() == [2.75, 3.5, 3.0]
+    ref = ReferenceBuffer(10, 0.5, reward_floor=-1.0)
+    ref.extend(_steps([1, 2], "truncated"))
+    assert ref.expected() == [1.5, 1.0]  # 1 + .5*2 + .25*(-1/.5) ; 2 + .5*(-1/.5)
+    ref = ReferenceBuffer(10, 0.5)
+    ref.extend(_steps([1, 2], "truncated"))
+    assert ref.expected() == [NEG_INF, NEG_INF]
+    # across extends, and ring wrap-around: capacity 2 keeps only the last two
+    ref = ReferenceBuffer(2, 0.5)
+    first = _steps([1], None)
+    ref.extend(first)
+    assert ref.expected() == [NEG_INF]
+    ref.extend(_steps([2, 4], "terminated", start_t=1))
+    # slots: [step t2 (overwrote t0), step t1]
+    assert ref.expected() == [4.0, 4.0]
+    # MultiStep delay
+    d = MultiStepDelay(3)
+    st = _steps(list(range(5)), None)
+    assert d.feed(Batch("t", st[:2])) is None
+    assert d.feed(Batch("t", st[2:5])) == st[:2]
+
+
+def test_generator_invariants():
+    for seed in range(30):
+        lay = generate_layout(seed)
+        ids = {}
+        last_t = {}
+        for b in lay.batches:
+            for s in b.steps():
+                assert ids.setdefault(s.episode, s.traj_id) == s.traj_id
+                assert last_t.get(s.episode, -1) == s.t - 1
+                last_t[s.episode] = s.t
+        assert len(set(ids.values())) == len(ids), "traj ids must be unique per episode"
+
+
+# --------------------------------------------------------------------------------------------------
+# hand-written cases against the transform
+# --------------------------------------------------------------------------------------------------
+
+
+def _td1(rewards, dones, terms, traj=None):
+    n = len(rewards)
+    td = TensorDict(
+        {
+            ("next", "reward"): torch.tensor(rewards, dtype=torch.float32).reshape(n, 1),
+            ("next", "done"): torch.tensor(dones).reshape(n, 1),
+            ("next", "terminated"): torch.tensor(terms).reshape(n, 1),
+            ("next", "truncated"): (torch.tensor(dones) & ~torch.tensor(terms)).reshape(n, 1),
+            "observation": torch.zeros(n, 1),
+        },
+        batch_size=[n],
+    )
+    if traj is not None:
+        td["collector", "traj_ids"] = torch.tensor(traj)
+    return td
+
+
+def test_hand_computed_single_env():
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    rb.extend(_td1([1.0], [False], [False]))
+    assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF]
+    rb.extend(_td1([2.0, 3.0, 5.0], [False, True, False], [False, True, False]))
+    got = rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    assert got[:3] == pytest.approx([1 + 1 + 0.75, 2 + 1.5, 3.0])
+    assert got[3] == NEG_INF
+
+
+def test_hand_computed_truncation_floor():
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=-1.0))
+    rb.extend(_td1([1.0, 2.0], [False, True], [False, False]))
+    assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.5, 1.0])
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    rb.extend(_td1([1.0, 2.0], [False, True], [False, False]))
+    assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF]
+
+
+def test_hand_computed_interleaved_traj_ids():
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    # ids 7 and 3 interleaved; 7 terminates in the second batch
+    rb.extend(_td1([1.0, 10.0, 2.0], [False, False, False], [False, False, False], traj=[7, 3, 7]))
+    rb.extend(_td1([20.0, 4.0], [False, True], [False, True], traj=[3, 7]))
+    got = rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    assert got == pytest.approx([1 + 1 + 1.0, NEG_INF, 2 + 2.0, NEG_INF, 4.0])
+
+
+# --------------------------------------------------------------------------------------------------
+# the main randomized test
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(252))
+def test_random_layouts(seed, tmp_path):
+    cls, storage, attach = COMBOS[seed % len(COMBOS)]
+    rng = random.Random(1_000_003 * seed + 17)
+    lay = generate_layout(seed)
+    floor = rng.choice([None, None, 0.0, -1.0, -0.5, -3.0, 0.5])
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    ctx = (
+        f"seed={seed} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} traj={lay.has_traj} "
+        f"gamma={lay.gamma} floor={floor} cap={cap} rewards={lay.reward_profile}"
+    )
+    rb = make_rb(cls, storage, cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=floor)], attach)
+    ref = ReferenceBuffer(cap, lay.gamma, floor)
+    drive([rb], ref, lay, lay.batches, ctx, sample_rng=rng)
+    check_sample(rb, ref, ctx)
+    # reading through the buffer (forward transforms applied) also shows the bounds
+    assert torch.equal(rb[:].get(LOWER_BOUND_KEY), stored(rb).get(LOWER_BOUND_KEY))
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_single_transitions_add(seed, tmp_path):
+    """rb.add of batch_size-[] transitions (mixed with extends of the same kind of rows)."""
+    cls, storage, _ = COMBOS[(seed * 5) % len(COMBOS)]
+    rng = random.Random(seed + 99)
+    n_envs = rng.choice([1, 1, 2, 3, 5])
+    has_traj = n_envs > 1 or rng.random() < 0.5
+    if seed % 2:
+        lay = generate_layout(seed + 300, layout="add", n_envs=n_envs, has_traj=has_traj)
+    else:
+        layout = "t" if n_envs == 1 and rng.random() < 0.5 else "flat"
+        lay = generate_layout(seed + 300, layout=layout, n_envs=n_envs, has_traj=has_traj, T_max=6)
+    floor = rng.choice([None, -1.0, 0.0])
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    ctx = f"seed={seed} {cls}/{storage} layout={lay.layout} N={n_envs} traj={has_traj} cap={cap}"
+    rb = make_rb(cls, storage, cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=floor)])
+    ref = ReferenceBuffer(cap, lay.gamma, floor)
+    drive([rb], ref, lay, lay.batches, ctx, add_rng=rng)
+    check_sample(rb, ref, ctx)
+
+
+# --------------------------------------------------------------------------------------------------
+# MultiStep next to it
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_multistep_one_step_returns(seed, tmp_path):
+    n = 3
+    cls, storage, _ = COMBOS[(seed * 7) % len(COMBOS)]
+    attach = "compose" if seed % 3 else "append"
+    rng = random.Random(seed + 5000)
+    layout = "t" if seed % 2 else "nt"
+    lay = generate_layout(
+        seed + 5000, layout=layout, first_T_extra=n if layout == "nt" else 0, permute_nt_rows=False
+    )
+    floor = rng.choice([None, -1.0, 0.0])
+    # what MultiStep hands on, to size the storage
+    pre = MultiStepDelay(n)
+    emitted = [pre.feed(b) for b in lay.batches]
+    max_items = max([len(e) for e in emitted if e is not None] + [1])
+    total = sum(len(e) for e in emitted if e is not None)
+    cap = choose_capacity(rng, max_items, max(total, 1))
+    ctx = f"seed={seed} {cls}/{storage}/{attach} MultiStep(n={n}) layout={layout} N={lay.n_envs} gamma={lay.gamma} cap={cap}"
+    rtg = DiscountedReturnToGo(lay.gamma, reward_floor=floor)
+    ms = MultiStepTransform(n, lay.gamma)
+    rb = make_rb(cls, storage, cap, tmp_path, [rtg, ms], attach)
+    ref = ReferenceBuffer(cap, lay.gamma, floor)
+    delay = MultiStepDelay(n)
+    for i, b in enumerate(lay.batches):
+        rb.extend(batch_to_tensordict(b, has_traj=lay.has_traj))
+        out = delay.feed(b)
+        if out is not None:
+            ref.extend(out)
+        check(rb, ref, ctx=f"{ctx} after extend {i}")
+    check_sample(rb, ref, ctx)
+    if len(rb):
+        # sanity: the storage really holds MultiStep's n-step rewards, so the check above was about
+        # the one-step ones
+        assert "steps_to_next_obs" in stored(rb).keys()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_multistep_custom_reward_key(seed, tmp_path):
+    """A custom reward key next to MultiStep: the bound is still the one-step discounted return.
+
+    MultiStep (TorchRL 0.14) sums ``("next", <reward key>)`` over n steps in place and keeps the one-step
+    value as ``("next", "original_reward")``, whatever the reward key is called.
+    """
+    n = 3
+    keys = dict(reward_key=("next", "rew2"))
+    rng = random.Random(seed + 6100)
+    layout = "t" if seed % 2 else "nt"
+    lay = generate_layout(seed + 6100, layout=layout, first_T_extra=n, permute_nt_rows=False)
+    pre = MultiStepDelay(n)
+    emitted = [pre.feed(b) for b in lay.batches]
+    max_items = max([len(e) for e in emitted if e is not None] + [1])
+    cap = choose_capacity(rng, max_items, sum(len(e) for e in emitted if e is not None))
+    rtg = DiscountedReturnToGo(lay.gamma, reward_floor=-1.0, **keys)
+    ms = MultiStepTransform(n, lay.gamma, reward_keys=["rew2"])
+    rb = make_rb("tdrb", "lazy", cap, tmp_path, [rtg, ms])
+    ref = ReferenceBuffer(cap, lay.gamma, -1.0)
+    delay = MultiStepDelay(n)
+    for i, b in enumerate(lay.batches):
+        rb.extend(batch_to_tensordict(b, has_traj=lay.has_traj, **keys))
+        out = delay.feed(b)
+        if out is not None:
+            ref.extend(out)
+        check(rb, ref, ctx=f"MultiStep custom reward key seed={seed} extend {i}", reward_key=keys["reward_key"])
+
+
+@pytest.mark.parametrize("attach", ["compose", "append"])
+def test_multistep_wrong_order_raises(attach, tmp_path):
+    lay = generate_layout(1, layout="t", T_max=20, n_batches=3)
+    holder = {}
+    with pytest.raises((ValueError, RuntimeError, TypeError)) as excinfo:
+        rtg = DiscountedReturnToGo(0.9)
+        ms = MultiStepTransform(3, 0.9)
+        holder["rb"] = make_rb("tdrb", "lazy", 100, tmp_path, [ms, rtg], attach)
+        for b in lay.batches:
+            holder["rb"].extend(batch_to_tensordict(b, has_traj=False))
+    assert "multistep" in str(excinfo.value).lower(), f"error does not name MultiStep: {excinfo.value}"
+    if "rb" in holder:
+        assert len(holder["rb"]) == 0, "data was written before the wrong-order error"
+
+
+# --------------------------------------------------------------------------------------------------
+# checkpoints mid-episode
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("how", ["state_dict", "state_dict_nocopy", "torch_save", "dumps"])
+@pytest.mark.parametrize("seed", range(10))
+def test_checkpoint_round_trip(seed, how, tmp_path):
+    cls, storage, attach = COMBOS[(seed * 11 + len(how)) % len(COMBOS)]
+    rng = random.Random(seed + 7000)
+    lay = generate_layout(seed + 7000, n_batches=rng.randint(6, 16), p_term=rng.choice([0.5, 0.8, 1.0]))
+    floor = rng.choice([None, -1.0])
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    ctx = f"seed={seed} {how} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} traj={lay.has_traj} cap={cap}"
+
+    def fresh():
+        return make_rb(cls, storage, cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=floor)], attach)
+
+    rb1 = fresh()
+    ref = ReferenceBuffer(cap, lay.gamma, floor)
+    k = rng.randint(1, len(lay.batches) - 1)
+    drive([rb1], ref, lay, lay.batches[:k], ctx + " (before checkpoint)")
+    rb2 = fresh()
+    if how == "state_dict":
+        rb2.load_state_dict(copy.deepcopy(rb1.state_dict()))
+    elif how == "state_dict_nocopy":
+        rb2.load_state_dict(rb1.state_dict())
+    elif how == "torch_save":
+        torch.save(rb1.state_dict(), tmp_path / "rb.pt")
+        rb2.load_state_dict(torch.load(tmp_path / "rb.pt", weights_only=False))
+    else:
+        rb1.dumps(tmp_path / "ckpt")
+        rb2.loads(tmp_path / "ckpt")
+    check(rb2, ref, ctx=f"{ctx} right after loading")
+    # the interrupted and the uninterrupted buffer both continue to exact bounds
+    drive([rb1, rb2], ref, lay, lay.batches[k:], ctx + " (after checkpoint)")
+    check_sample(rb2, ref, ctx)
+
+
+# --------------------------------------------------------------------------------------------------
+# bad input
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("gamma", [1.0, 1.0 + 1e-9, 2.0, -1e-9, -0.5, float("nan"), float("inf")])
+def test_bad_gamma(gamma):
+    with pytest.raises(ValueError):
+        DiscountedReturnToGo(gamma)
+
+
+@pytest.mark.parametrize("gamma", [0, 0.0, 0.5, 0.999999])
+def test_good_gamma(gamma):
+    DiscountedReturnToGo(gamma)
+
+
+def _bad_batch_index(lay):
+    """A batch (not the first) holding a step that ends an episode before its last row, if any."""
+    for k, b in enumerate(lay.batches[1:], start=1):
+        steps = b.steps()
+        if any(s.done for s in steps[:-1]):
+            return k
+    return len(lay.batches) // 2
+
+
+@pytest.mark.parametrize("problem", ["no_reward", "no_done", "nan_reward_last", "nan_reward_first"])
+@pytest.mark.parametrize("seed", range(6))
+def test_bad_input_writes_nothing(seed, problem, tmp_path):
+    cls, storage, attach = COMBOS[(seed * 13 + len(problem)) % len(COMBOS)]
+    rng = random.Random(seed + 9100)
+    lay = generate_layout(seed + 9100, n_batches=rng.randint(5, 12), p_term=1.0, max_len=25)
+    floor = rng.choice([None, -1.0])
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    ctx = f"seed={seed} {problem} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} cap={cap}"
+    rb = make_rb(cls, storage, cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=floor)], attach)
+    ref = ReferenceBuffer(cap, lay.gamma, floor)
+    k = _bad_batch_index(lay)
+    drive([rb], ref, lay, lay.batches[:k], ctx)
+    before = stored(rb).clone() if len(rb) else None
+    len_before = len(rb)
+
+    bad = batch_to_tensordict(lay.batches[k], has_traj=lay.has_traj)
+    if problem == "no_reward":
+        del bad["next", "reward"]
+        errors, word = (KeyError, ValueError), "reward"
+    elif problem == "no_done":
+        del bad["next", "done"]
+        errors, word = (KeyError, ValueError), "done"
+    else:
+        r = bad.get(("next", "reward"))
+        flat = r.view(-1)
+        flat[-1 if problem == "nan_reward_last" else 0] = float("nan")
+        errors, word = (ValueError,), "nan"
+    with pytest.raises(errors) as excinfo:
+        rb.extend(bad)
+    assert word in str(excinfo.value).lower(), f"{ctx}: error does not name the problem: {excinfo.value!r}"
+    assert len(rb) == len_before, f"{ctx}: buffer length changed by a rejected extend"
+    if before is not None:
+        after = stored(rb)
+        assert torch.equal(after["observation"], before["observation"]), f"{ctx}: storage rows changed"
+        a, b = after[LOWER_BOUND_KEY], before[LOWER_BOUND_KEY]
+        assert torch.equal(a, b), f"{ctx}: stored bounds changed by a rejected extend"
+    check(rb, ref, ctx=f"{ctx} after the rejected extend")
+    # the real batch and everything after it still give exact bounds
+    drive([rb], ref, lay, lay.batches[k:], ctx + " (after error)")
+
+
+def test_bad_input_add_nan(tmp_path):
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(20), transform=DiscountedReturnToGo(0.9))
+    lay = generate_layout(3, layout="add", n_envs=1, has_traj=False, p_term=1.0, n_batches=30)
+    ref = ReferenceBuffer(20, 0.9)
+    drive([rb], ref, lay, lay.batches[:10], "add")
+    bad = batch_to_tensordict(lay.batches[10], has_traj=False)
+    bad["next", "reward"] = torch.full_like(bad["next", "reward"], float("nan"))
+    with pytest.raises(ValueError):
+        rb.add(bad)
+    assert len(rb) == len(ref)
+    drive([rb], ref, lay, lay.batches[10:], "add (after error)")
+
+
+# --------------------------------------------------------------------------------------------------
+# env placement
+# --------------------------------------------------------------------------------------------------
+
+
+def test_env_placement_raises():
+    from torchrl.testing.mocking_classes import ContinuousActionVecMockEnv
+
+    with pytest.raises((ValueError, RuntimeError, TypeError, NotImplementedError)):
+        env = TransformedEnv(ContinuousActionVecMockEnv(), DiscountedReturnToGo(0.9))
+        env.rollout(3)
+
+
+def test_env_placement_append_raises():
+    from torchrl.testing.mocking_classes import ContinuousActionVecMockEnv
+
+    with pytest.raises((ValueError, RuntimeError, TypeError, NotImplementedError)):
+        env = TransformedEnv(ContinuousActionVecMockEnv())
+        env.append_transform(DiscountedReturnToGo(0.9))
+        env.rollout(3)
+
+
+# --------------------------------------------------------------------------------------------------
+# keys and dtypes
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_custom_keys(seed, tmp_path):
+    keys = dict(
+        reward_key=("next", "rew2"),
+        done_key=("next", "d2"),
+        terminated_key=("next", "term2"),
+        truncated_key=("next", "trunc2"),
+        traj_key=("meta", "tid"),
+    )
+    bound_key = ("bounds", "f") if seed % 2 else "my_bound"
+    rng = random.Random(seed)
+    lay = generate_layout(seed + 40, layout=rng.choice(["flat", "nt"]), n_envs=rng.randint(2, 4), has_traj=True)
+    floor = -1.0 if seed < 2 else None
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    rb = make_rb(
+        RB_CLASSES[seed % 3],
+        "lazy",
+        cap,
+        tmp_path,
+        [DiscountedReturnToGo(lay.gamma, bound_key=bound_key, reward_floor=floor, **keys)],
+    )
+    ref = ReferenceBuffer(cap, lay.gamma, floor)
+    for i, b in enumerate(lay.batches):
+        rb.extend(batch_to_tensordict(b, has_traj=True, **keys))
+        ref.extend(b.items())
+        check(rb, ref, ctx=f"custom keys seed={seed} write {i}", bound_key=bound_key, reward_key=keys["reward_key"])
+        assert LOWER_BOUND_KEY not in stored(rb).keys(True, True)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_float64_rewards(seed, tmp_path):
+    rng = random.Random(seed)
+    lay = generate_layout(seed + 60)
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    rb = make_rb("tdrb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=-1.0)])
+    ref = ReferenceBuffer(cap, lay.gamma, -1.0)
+    drive([rb], ref, lay, lay.batches, f"float64 seed={seed}", td_kwargs={"reward_dtype": torch.float64})
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_terminated_and_truncated_both_set_is_termination(seed, tmp_path):
+    """done & terminated is a termination, whatever truncated says."""
+    rng = random.Random(seed)
+    lay = generate_layout(seed + 80, p_term=0.7, p_both_flags=0.7)
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    rb = make_rb("tdrb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma)])
+    ref = ReferenceBuffer(cap, lay.gamma)
+    drive([rb], ref, lay, lay.batches, f"both flags seed={seed}")
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_no_truncated_key(seed, tmp_path):
+    """Without a truncated entry, done & ~terminated is still a truncation (spec's definition)."""
+    rng = random.Random(seed)
+    lay = generate_layout(seed + 90, p_term=0.5)
+    cap = choose_capacity(rng, lay.max_items, lay.total_items)
+    rb = make_rb("rb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=-0.5)])
+    ref = ReferenceBuffer(cap, lay.gamma, -0.5)
+    drive([rb], ref, lay, lay.batches, f"no truncated seed={seed}", td_kwargs={"truncated_key": None})
+
+
+# --------------------------------------------------------------------------------------------------
+# data from a real TorchRL collector
+# --------------------------------------------------------------------------------------------------
+
+
+def _random_episode_env_cls():
+    from torchrl.data import Composite, Unbounded
+    from torchrl.envs import EnvBase
+
+    class RandomEpisodeEnv(EnvBase):
+        """Random rewards, terminates with probability ``p_term`` per step."""
+
+        def __init__(self, p_term=0.15, seed=0):
+            super().__init__()
+            self.p_term = p_term
+            self.observation_spec = Composite(observation=Unbounded((1,)))
+            self.action_spec = Unbounded((1,))
+            self.reward_spec = Unbounded((1,))
+            self.gen = torch.Generator().manual_seed(seed)
+
+        def _reset(self, td):
+            return TensorDict(
+                observation=torch.zeros(1),
+                done=torch.zeros(1, dtype=torch.bool),
+                terminated=torch.zeros(1, dtype=torch.bool),
+            )
+
+        def _step(self, td):
+            term = torch.rand(1, generator=self.gen) < self.p_term
+            return TensorDict(
+                observation=torch.randn(1, generator=self.gen),
+                reward=torch.randn(1, generator=self.gen),
+                done=term.clone(),
+                terminated=term,
+            )
+
+        def _set_seed(self, seed):
+            self.gen.manual_seed(seed if seed is not None else 0)
+
+    return RandomEpisodeEnv
+
+
+def _collector_steps(data, counters):
+    """Ground truth of a collector batch: an episode is a traj id (the collector's guarantee)."""
+    flat = data.reshape(-1)
+    ids = flat.get(("collector", "traj_ids")).tolist()
+    rew = flat.get(("next", "reward")).reshape(-1).tolist()
+    done = flat.get(("next", "done")).reshape(-1).tolist()
+    term = flat.get(("next", "terminated")).reshape(-1).tolist()
+    trunc = flat.get(("next", "truncated")).reshape(-1).tolist()
+    steps = []
+    for k in range(len(ids)):
+        t = counters.get(ids[k], 0)
+        counters[ids[k]] = t + 1
+        steps.append(Step(-1, ids[k], t, ids[k], rew[k], bool(done[k]), bool(term[k]), bool(trunc[k]), 0.0))
+    return steps
+
+
+@pytest.mark.parametrize("form", ["nt", "env_major", "time_major"])
+def test_real_collector(form, tmp_path):
+    from torchrl.collectors import Collector
+    from torchrl.envs import SerialEnv, StepCounter
+
+    RandomEpisodeEnv = _random_episode_env_cls()
+    n_envs, T = 3, 8
+    env = SerialEnv(
+        n_envs,
+        [
+            (lambda i=i: TransformedEnv(RandomEpisodeEnv(p_term=0.12, seed=i), StepCounter(max_steps=9 + 4 * i)))
+            for i in range(n_envs)
+        ],
+    )
+    env.set_seed(0)
+    collector = Collector(env, policy=None, frames_per_batch=n_envs * T, total_frames=n_envs * T * 12)
+    gamma, floor = 0.9, -2.0
+    cap = 2 * n_envs if form == "nt" else 2 * n_envs * T + 5
+    rb = make_rb("tdrb", "memmap", cap, tmp_path, [DiscountedReturnToGo(gamma, reward_floor=floor)])
+    ref = ReferenceBuffer(cap, gamma, floor)
+    counters = {}
+    saw = set()
+    try:
+        for i, data in enumerate(collector):
+            assert data.shape == (n_envs, T)
+            if form == "time_major":
+                data_w = data.transpose(0, 1).reshape(-1)
+            elif form == "env_major":
+                data_w = data.reshape(-1)
+            else:
+                data_w = data
+            steps = _collector_steps(data_w, counters)
+            for s in steps:
+                if s.done:
+                    saw.add("terminated" if s.terminated else "truncated")
+            items = [steps[j * T : (j + 1) * T] for j in range(n_envs)] if form == "nt" else steps
+            rb.extend(data_w.clone())
+            ref.extend(items)
+            check(rb, ref, ctx=f"collector {form} batch {i}")
+    finally:
+        collector.shutdown()
+    assert saw == {"terminated", "truncated"}, saw
+
+
+# --------------------------------------------------------------------------------------------------
+# long episodes among many short ones (hundreds of steps, many batches, wrap-around)
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "n_envs,gamma,floor,cap",
+    [
+        (8, 0.9, None, 5000),
+        (8, 0.999, -1.0, 700),
+        (8, 0.5, -1.0, 5000),
+        (8, 1e-6, None, 5000),
+        (1, 0.9, None, 2000),
+        (1, 0.99, -1.0, 400),
+        (1, 0.5, None, 2000),
+    ],
+)
+def test_long_episodes(n_envs, gamma, floor, cap, tmp_path):
+    rng = random.Random(f"{n_envs}-{gamma}-{cap}")
+    L = 1500
+    T = 30
+    end_long = "truncated" if floor is not None else "terminated"
+    next_id = [100]
+    state = {}
+
+    def new_episode(env):
+        length = L if env == 0 else rng.randint(1, 3)
+        end = end_long if env == 0 else rng.choice(["terminated", "truncated"])
+        next_id[0] += 1
+        state[env] = dict(id=next_id[0], length=length, t=0, end=end)
+
+    def step(env):
+        st = state[env]
+        last = st["t"] == st["length"] - 1
+        s = Step(
+            env=env,
+            episode=st["id"],
+            t=st["t"],
+            traj_id=st["id"],
+            reward=f32(rng.gauss(0.0, 1.0)),
+            done=last,
+            terminated=last and st["end"] == "terminated",
+            truncated=last and st["end"] == "truncated",
+            obs=float(st["t"]),
+        )
+        st["t"] += 1
+        if last:
+            new_episode(env)
+        return s
+
+    for e in range(n_envs):
+        new_episode(e)
+    batches = []
+    long_done = 0
+    while long_done < 1 or len(batches) < L // T + 2:
+        rows = [step(e) for t in range(T) for e in range(n_envs)]  # time-major flat
+        long_done += sum(1 for s in rows if s.env == 0 and s.done)
+        batches.append(Batch("flat" if n_envs > 1 else "t", rows, order="time_major"))
+    rb = make_rb("tdrb", "lazy", cap, tmp_path, [DiscountedReturnToGo(gamma, reward_floor=floor)])
+    ref = ReferenceBuffer(cap, gamma, floor)
+
+    for i, b in enumerate(batches):
+        rb.extend(batch_to_tensordict(b, has_traj=True))
+        ref.extend(b.items())
+        if any(s.done and s.env == 0 for s in b.rows) or i % 10 == 0 or i == len(batches) - 1:
+            check(rb, ref, ctx=f"long episode N={n_envs} gamma={gamma} cap={cap} batch {i}")
+    assert len(rb) == min(cap, sum(b.n_items for b in batches))
+
