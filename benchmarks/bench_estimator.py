@@ -9,11 +9,12 @@ batch, bound key included (the stock estimator ignores it), and start from the s
 from __future__ import annotations
 
 import argparse
-import copy
 import math
 
 import torch
-from common import interleaved
+import statistics
+
+from common import interleaved_times, paired_ratio
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -66,6 +67,20 @@ def ddpg_case(batch: int = 5000, obs: int = 31, act: int = 4):
     return loss, update, lambda m: torch.optim.Adam(m.value_network_params.values(True, True), lr=1e-3)
 
 
+def _estimator_batch(batch: int = 5000) -> TensorDict:
+    return TensorDict(
+        {
+            LOWER_BOUND_KEY: torch.where(torch.rand(batch, 1) < 0.5, -math.inf, -torch.rand(batch, 1) * 10),
+            "next": {
+                "reward": -torch.ones(batch, 1),
+                "done": torch.zeros(batch, 1, dtype=torch.bool),
+                "terminated": torch.zeros(batch, 1, dtype=torch.bool),
+            },
+        },
+        [batch],
+    )
+
+
 def discrete_sac_case(batch: int = 250, actions: int = 6):
     def trunk():  # Nature-DQN: 32x8s4, 64x4s2, 64x3s1, fc 512
         return nn.Sequential(
@@ -111,25 +126,52 @@ def discrete_sac_case(batch: int = 250, actions: int = 6):
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--repeats", type=int, default=100)
     args = parser.parse_args(argv)
-    print("| setting | stock TD0 (ms/update) | lower-bounded (ms/update) | ratio |")
-    print("|---|---|---|---|")
+    print(
+        "| setting | stock TD0 (ms/update, median) | lower-bounded (ms/update, median) | ratio (median of pairs) "
+        "| A/A control ratio |"
+    )
+    print("|---|---|---|---|---|")
     for name, case, repeats in (
         ("DDPG critic update, batch 5000, 3x256 MLP", ddpg_case, args.repeats),
         ("discrete SAC update, batch 250, Nature-DQN conv", discrete_sac_case, max(5, args.repeats // 3)),
     ):
-        torch.manual_seed(0)
-        stock, make_update, make_optim = case()
-        bounded = lower_bound(copy.deepcopy(stock))
-        times = interleaved(
-            {"stock": make_update(stock, make_optim(stock)), "bounded": make_update(bounded, make_optim(bounded))},
-            repeats=repeats,
+        # Three identical losses built from one seed; the third is lower-bounded. "stock again" is an A/A
+        # control: its ratio to "stock" shows the noise floor of the measurement.
+        losses = {}
+        for label in ("stock", "stock again", "bounded"):
+            torch.manual_seed(0)
+            losses[label], make_update, make_optim = case()
+        lower_bound(losses["bounded"])
+        times = interleaved_times(
+            {label: make_update(loss, make_optim(loss)) for label, loss in losses.items()}, repeats=repeats
         )
         print(
-            f"| {name} | {times['stock'] * 1e3:.2f} | {times['bounded'] * 1e3:.2f} | "
-            f"{times['bounded'] / times['stock']:.3f} |"
+            f"| {name} | {statistics.median(times['stock']) * 1e3:.2f} | "
+            f"{statistics.median(times['bounded']) * 1e3:.2f} | {paired_ratio(times, 'bounded', 'stock'):.3f} | "
+            f"{paired_ratio(times, 'stock again', 'stock'):.3f} |",
+            flush=True,
         )
+    # The work the bound adds, alone: the two estimators' value_estimate on the DDPG batch.
+    torch.manual_seed(0)
+    stock, _, _ = ddpg_case()
+    torch.manual_seed(0)
+    bounded = lower_bound(ddpg_case()[0])
+    data = _estimator_batch()
+    next_value = torch.randn(len(data), 1)
+    times = interleaved_times(
+        {
+            "stock": lambda: stock.value_estimator.value_estimate(data, next_value=next_value),
+            "bounded": lambda: bounded.value_estimator.value_estimate(data, next_value=next_value),
+        },
+        repeats=1000,
+    )
+    extra = statistics.median(times["bounded"]) - statistics.median(times["stock"])
+    print(
+        f"| value_estimate alone, batch 5000 | {statistics.median(times['stock']) * 1e6:.0f} us | "
+        f"{statistics.median(times['bounded']) * 1e6:.0f} us | +{extra * 1e6:.0f} us per update | |"
+    )
 
 
 if __name__ == "__main__":

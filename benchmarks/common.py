@@ -70,6 +70,18 @@ class EpisodeStream:
 
 def interleaved(cases: dict[str, Callable[[], None]], repeats: int, warmup: int = 3) -> dict[str, float]:
     """Median seconds per call of each case, cases run in rotating order so drift hits all alike."""
+    return {name: statistics.median(values) for name, values in interleaved_times(cases, repeats, warmup).items()}
+
+
+def paired_ratio(times: dict[str, list[float]], numerator: str, denominator: str) -> float:
+    """Median over repeats of the ratio of two cases timed back to back: robust to slow drift."""
+    return statistics.median(a / b for a, b in zip(times[numerator], times[denominator]))
+
+
+def interleaved_times(
+    cases: dict[str, Callable[[], None]], repeats: int, warmup: int = 3
+) -> dict[str, list[float]]:
+    """Seconds of every call of each case after warm-up, cases run in rotating order."""
     names = list(cases)
     times: dict[str, list[float]] = {name: [] for name in names}
     for rep in range(warmup + repeats):
@@ -80,4 +92,4 @@ def interleaved(cases: dict[str, Callable[[], None]], repeats: int, warmup: int 
             elapsed = time.perf_counter() - start
             if rep >= warmup:
                 times[name].append(elapsed)
-    return {name: statistics.median(values) for name, values in times.items()}
+    return times

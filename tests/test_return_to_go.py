@@ -21,7 +21,7 @@ from torchrl.data import (
     TensorDictPrioritizedReplayBuffer,
     TensorDictReplayBuffer,
 )
-from torchrl.envs import Compose, MultiStepTransform, TransformedEnv
+from torchrl.envs import Compose, MultiStepTransform, Transform, TransformedEnv
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 
@@ -824,3 +824,73 @@ def test_long_episodes(n_envs, gamma, floor, cap, tmp_path):
             check(rb, ref, ctx=f"long episode N={n_envs} gamma={gamma} cap={cap} batch {i}")
     assert len(rb) == min(cap, sum(b.n_items for b in batches))
 
+
+
+# --------------------------------------------------------------------------------------------------
+# guards: misuse that would silently write wrong bounds must fail loudly
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("attach", ["transform", "append"])
+def test_one_instance_serves_one_buffer(attach):
+    t = DiscountedReturnToGo(0.5)
+    buffers = []
+    for _ in range(2):
+        if attach == "transform":
+            buffers.append(ReplayBuffer(storage=LazyTensorStorage(10), transform=t))
+        else:
+            buffers.append(ReplayBuffer(storage=LazyTensorStorage(10)))
+            buffers[-1].append_transform(t)
+    first, second = buffers
+    first.extend(_td1([1.0, 1.0], [False, False], [False, False]))
+    with pytest.raises(RuntimeError, match="another replay buffer"):
+        second.extend(_td1([5.0], [True], [True]))
+    assert len(second) == 0
+    assert first.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF]
+
+
+def test_empty_then_continue_gives_exact_bounds():
+    """After rb.empty() the old rows are gone: the episode's later rows still get their exact bound."""
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    rb.extend(_td1([1.0, 1.0, 1.0], [False] * 3, [False] * 3))
+    rb.empty()
+    rb.extend(_td1([2.0, 4.0], [False, True], [False, True]))
+    assert len(rb) == 2
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([2.0 + 0.5 * 4.0, 4.0])
+
+
+def test_rows_not_stored_where_predicted_raise():
+    """A transform that runs after it on write and drops rows breaks the slot prediction: fail loudly."""
+
+    class DropFirstRow(Transform):
+        def _inv_call(self, tensordict):
+            return tensordict[1:]
+
+    rb = ReplayBuffer(
+        storage=LazyTensorStorage(20), transform=Compose(DropFirstRow(), DiscountedReturnToGo(0.5))
+    )
+    rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))
+    with pytest.raises(RuntimeError, match="not stored where"):
+        rb.extend(_td1([1.0], [True], [True]))
+
+
+def test_unsupported_writer_and_storage_raise():
+    from torchrl.data import TensorDictMaxValueWriter
+
+    td = _td1([1.0], [True], [True])
+    td["reward"] = td["next", "reward"]
+    rb = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(10), writer=TensorDictMaxValueWriter(rank_key="reward"),
+        transform=DiscountedReturnToGo(0.5),
+    )
+    with pytest.raises(TypeError, match="round-robin"):
+        rb.extend(td)
+    assert len(rb) == 0
+    rb = ReplayBuffer(storage=LazyTensorStorage(10, ndim=2), transform=DiscountedReturnToGo(0.5))
+    with pytest.raises(TypeError, match="1-D"):
+        rb.extend(td.unsqueeze(0))
+
+
+def test_called_outside_a_buffer_raises():
+    with pytest.raises(RuntimeError, match="inside a replay buffer"):
+        DiscountedReturnToGo(0.5).inv(_td1([1.0], [True], [True]))
