@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 import torch
 from loss_factories import GAMMA, LOSS_FACTORIES, make_batch
 
@@ -131,3 +133,23 @@ def check_all(name: str) -> None:
     for alpha in (1.0, 0.5):
         check_target_is_bounded(name, alpha)
         check_loss_regresses_to_bound(name, alpha)
+
+
+class LossContract:
+    """What lower bounding must guarantee in every supported loss: a ``Test*`` subclass per loss sets LOSS."""
+
+    LOSS: str
+
+    def test_keeps_gamma_keys_and_value_network(self):
+        check_keys_and_gamma_kept(self.LOSS)
+
+    def test_without_bound_equals_stock_loss_exactly(self):
+        check_no_bound_is_stock(self.LOSS)
+
+    @pytest.mark.parametrize("alpha", [1.0, 0.5])
+    def test_target_is_alpha_mix_of_y_and_max_f_y(self, alpha):
+        check_target_is_bounded(self.LOSS, alpha)
+
+    @pytest.mark.parametrize("alpha", [1.0, 0.5])
+    def test_loss_regresses_to_bounded_target(self, alpha):
+        check_loss_regresses_to_bound(self.LOSS, alpha)

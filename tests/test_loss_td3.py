@@ -1,41 +1,19 @@
-"""Lower bounding installed into TorchRL's td3 loss: target, loss value and gradients."""
-import pytest
-from loss_checks import (
-    check_keys_and_gamma_kept,
-    check_loss_regresses_to_bound,
-    check_no_bound_is_stock,
-    check_target_is_bounded,
-)
+"""Lower bounding installed into TorchRL's TD3Loss: target, loss value and gradients."""
+from loss_checks import LossContract
+from loss_factories import GAMMA, make_td3
 
-LOSS = "td3"
+from torchrl_lb import lower_bound
 
 
-def test_keeps_gamma_keys_and_value_network():
-    check_keys_and_gamma_kept(LOSS)
-
-
-def test_without_bound_equals_stock_loss_exactly():
-    check_no_bound_is_stock(LOSS)
-
-
-@pytest.mark.parametrize("alpha", [1.0, 0.5])
-def test_target_is_alpha_mix_of_y_and_max_f_y(alpha):
-    check_target_is_bounded(LOSS, alpha)
-
-
-@pytest.mark.parametrize("alpha", [1.0, 0.5])
-def test_loss_regresses_to_bounded_target(alpha):
-    check_loss_regresses_to_bound(LOSS, alpha)
+class TestTD3Loss(LossContract):
+    LOSS = "td3"
 
 
 def test_custom_value_key_survives_installation():
     """Pitfall: an estimator instance does not inherit the loss's keys; lower_bound must copy them."""
-    from loss_factories import GAMMA, make_td3
-
-    from torchrl_lb import lower_bound
-
     loss = make_td3()
+    loss.set_keys(state_action_value="q")
     loss.make_value_estimator(gamma=GAMMA)
-    assert loss.value_estimator.tensor_keys.value == "state_action_value"
+    assert loss.value_estimator.tensor_keys.value == "q"
     lower_bound(loss)
-    assert loss.value_estimator.tensor_keys.value == loss.tensor_keys.state_action_value
+    assert loss.value_estimator.tensor_keys.value == "q"
