@@ -25,30 +25,17 @@ from torchrl.envs import Compose, MultiStepTransform, Transform, TransformedEnv
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 
-try:
-    from rtg_reference import (
-        Batch,
-        MultiStepDelay,
-        ReferenceBuffer,
-        Step,
-        batch_to_tensordict,
-        close,
-        f32,
-        flatten,
-        generate_layout,
-    )
-except ImportError:  # tests/ imported as a package
-    from tests.rtg_reference import (
-        Batch,
-        MultiStepDelay,
-        ReferenceBuffer,
-        Step,
-        batch_to_tensordict,
-        close,
-        f32,
-        flatten,
-        generate_layout,
-    )
+from rtg_reference import (
+    Batch,
+    MultiStepDelay,
+    ReferenceBuffer,
+    Step,
+    batch_to_tensordict,
+    close,
+    f32,
+    flatten,
+    generate_layout,
+)
 
 NEG_INF = float("-inf")
 RB_CLASSES = ("rb", "tdrb", "tdprb")
