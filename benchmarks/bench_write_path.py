@@ -23,15 +23,8 @@ from torchrl_lb import DiscountedReturnToGo
 GAMMA = 0.98
 
 
-def buffers(capacity_items: int) -> dict[str, TensorDictReplayBuffer]:
-    def make(transform=None):
-        return TensorDictReplayBuffer(storage=LazyTensorStorage(capacity_items), transform=transform)
-
-    return {
-        "plain": make(),
-        "reward2go": make(Reward2GoTransform(GAMMA, out_keys=["reward_to_go"], done_key="done")),
-        "lower_bound": make(DiscountedReturnToGo(GAMMA)),
-    }
+def buffer(capacity_items: int, transform=None) -> TensorDictReplayBuffer:
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(capacity_items), transform=transform)
 
 
 def cycle(rb: TensorDictReplayBuffer, batches: list) -> callable:
@@ -53,12 +46,15 @@ def measure(
     split = EpisodeStream(num_envs, steps, mean_length=mean_length, seed=1)
     complete_batches = [next(complete) for _ in range(num_batches)]
     split_batches = [next(split) for _ in range(num_batches)]
-    head = buffers(capacity_rows // steps)
-    split_plain, split_bound = buffers(capacity_rows // steps)["plain"], DiscountedReturnToGo(GAMMA)
-    split_rb = TensorDictReplayBuffer(storage=LazyTensorStorage(capacity_rows // steps), transform=split_bound)
+    items = capacity_rows // steps
+    head = {
+        "plain": buffer(items),
+        "reward2go": buffer(items, Reward2GoTransform(GAMMA, out_keys=["reward_to_go"], done_key="done")),
+        "lower_bound": buffer(items, DiscountedReturnToGo(GAMMA)),
+    }
     cases = {name: cycle(rb, complete_batches) for name, rb in head.items()}
-    cases["plain (split)"] = cycle(split_plain, split_batches)
-    cases["lower_bound (split)"] = cycle(split_rb, split_batches)
+    cases["plain (split)"] = cycle(buffer(items), split_batches)
+    cases["lower_bound (split)"] = cycle(buffer(items, DiscountedReturnToGo(GAMMA)), split_batches)
     times = interleaved(cases, repeats=repeats)
     plain, r2g, ours = times["plain"], times["reward2go"], times["lower_bound"]
     transitions = num_envs * steps

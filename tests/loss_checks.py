@@ -53,15 +53,18 @@ def capture_targets(loss):
 
 def check_keys_and_gamma_kept(name: str) -> None:
     stock, bounded = build_pair(name)
-    assert isinstance(bounded.value_estimator, LowerBoundedTDEstimator)
-    assert torch.equal(bounded.value_estimator.gamma, stock.value_estimator.gamma)
-    assert math.isclose(float(bounded.value_estimator.gamma), GAMMA, rel_tol=1e-6)
-    kept = dict(vars(bounded.value_estimator.tensor_keys))
+    torch.manual_seed(0)
+    loss = LOSS_FACTORIES[name]()
+    loss.make_value_estimator(gamma=GAMMA)
+    value_network = loss.value_estimator.value_network
+    lower_bound(loss)
+    assert isinstance(loss.value_estimator, LowerBoundedTDEstimator)
+    assert loss.value_estimator.value_network is value_network
+    assert torch.equal(loss.value_estimator.gamma, stock.value_estimator.gamma)
+    assert math.isclose(float(loss.value_estimator.gamma), GAMMA, rel_tol=1e-6)
+    kept = dict(vars(loss.value_estimator.tensor_keys))
     assert kept.pop("lower_bound") == LOWER_BOUND_KEY
     assert kept == dict(vars(stock.value_estimator.tensor_keys))
-    assert bounded.value_estimator.value_network is stock.value_estimator.value_network or (
-        type(bounded.value_estimator.value_network) is type(stock.value_estimator.value_network)
-    )
 
 
 def check_no_bound_is_stock(name: str) -> None:
@@ -125,14 +128,6 @@ def check_loss_regresses_to_bound(name: str, alpha: float) -> None:
     critic_key = "loss" if "loss" in terms else ("loss_value" if "loss_value" in terms else "loss_qvalue")
     assert not torch.equal(terms[critic_key], plain_terms[critic_key]), "the bound did not reach the loss"
     assert any(g.abs().sum() > 0 for g in grads.values())
-
-
-def check_all(name: str) -> None:
-    check_keys_and_gamma_kept(name)
-    check_no_bound_is_stock(name)
-    for alpha in (1.0, 0.5):
-        check_target_is_bounded(name, alpha)
-        check_loss_regresses_to_bound(name, alpha)
 
 
 class LossContract:

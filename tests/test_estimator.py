@@ -1,5 +1,6 @@
 """LowerBoundedTDEstimator on hand-made batches: the target formula, n-step gammas, diagnostics, bad input."""
 import math
+import warnings
 
 import pytest
 import torch
@@ -95,3 +96,12 @@ def test_alpha_out_of_range(alpha):
 def test_gamma_out_of_range(gamma):
     with pytest.raises(ValueError, match="gamma"):
         LowerBoundedTDEstimator(gamma=gamma, value_network=None)
+
+
+def test_missing_bound_key_warns_once():
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    with pytest.warns(UserWarning, match="not bounded"):
+        estimate(est, batch([1.0], [False]), [2.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        estimate(est, batch([1.0], [False]), [2.0])

@@ -1,6 +1,5 @@
 """lower_bound(loss, ...): what it accepts, what it refuses, and the gamma check against the buffer."""
 import pytest
-import torch
 from loss_factories import GAMMA, make_ddpg, make_dqn, make_sac
 from tensordict.nn import TensorDictModule
 from torch import nn
@@ -57,3 +56,13 @@ def test_non_td0_estimator_raises_type_error():
     loss.make_value_estimator(ValueEstimators.TD1, gamma=GAMMA)
     with pytest.raises(TypeError, match="TD\\(0\\)"):
         lower_bound(loss)
+
+
+def test_bound_key_follows_the_buffer_and_mismatch_raises():
+    loss = make_ddpg()
+    loss.make_value_estimator(gamma=GAMMA)
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(GAMMA, bound_key="f"))
+    lower_bound(loss, rb)
+    assert loss.value_estimator.tensor_keys.lower_bound == "f"
+    with pytest.raises(ValueError, match="never see a bound"):
+        lower_bound(loss, rb, bound_key="lower_bound")

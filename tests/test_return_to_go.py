@@ -881,3 +881,88 @@ def test_unsupported_writer_and_storage_raise():
 def test_called_outside_a_buffer_raises():
     with pytest.raises(RuntimeError, match="inside a replay buffer"):
         DiscountedReturnToGo(0.5).inv(_td1([1.0], [True], [True]))
+
+
+def test_integer_and_bfloat16_rewards_give_float_bounds():
+    for dtype in (torch.int64, torch.bfloat16):
+        rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+        td = _td1([-1.0, -1.0, -1.0], [False, False, True], [False, False, True])
+        td["next", "reward"] = td["next", "reward"].to(dtype)
+        rb.extend(td)
+        bound = rb[:][LOWER_BOUND_KEY]
+        assert bound.is_floating_point()
+        assert bound.reshape(-1).tolist() == pytest.approx([-1.75, -1.5, -1.0])
+
+
+def test_termination_without_done_ends_the_return():
+    """Atari's end of life: ``terminated`` without ``done`` must end the return there."""
+    rb = ReplayBuffer(
+        storage=LazyTensorStorage(10),
+        transform=DiscountedReturnToGo(0.5, terminated_key=("next", "end_of_life")),
+    )
+    td = _td1([1.0, 1.0, 1.0], [False, False, True], [False, False, True])
+    td["next", "end_of_life"] = torch.tensor([False, True, True]).view(3, 1)
+    rb.extend(td)
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.5, 1.0, 1.0])
+
+
+@pytest.mark.parametrize("traj", [True, False])
+@pytest.mark.parametrize("floor", [None, -1.0])
+def test_reset_is_never_stitched_to_an_unfinished_episode(traj, floor):
+    """A row flagged ``is_init`` starts a new episode: earlier unfinished rows of the same env (e.g. after a
+    collector reset, or a resumed run with a fresh collector reusing trajectory ids) are closed as truncated."""
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=floor))
+    first = _td1([1.0, 1.0], [False, False], [False, False], traj=[0, 0] if traj else None)
+    first["is_init"] = torch.tensor([True, False])
+    rb.extend(first)
+    second = _td1([4.0, 4.0], [False, True], [False, True], traj=[0, 0] if traj else None)
+    second["is_init"] = torch.tensor([True, False])
+    rb.extend(second)
+    got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    truncated = [NEG_INF, NEG_INF] if floor is None else [1.0 + 0.5 * 1.0 - 0.25 * 2.0, 1.0 - 0.5 * 2.0]
+    assert got == pytest.approx(truncated + [4.0 + 0.5 * 4.0, 4.0])
+
+
+def test_multistep_appended_later_is_taken_into_account():
+    gamma = 0.5
+    rtg = DiscountedReturnToGo(gamma)
+    rb = ReplayBuffer(storage=LazyTensorStorage(50))
+    rb.append_transform(rtg)
+    rb.extend(_td1([1.0], [False], [False]))
+    # Appending puts MultiStep after it in the list: its inv now runs first, as the documented order wants.
+    rb.insert_transform(1, MultiStepTransform(2, gamma))
+    rb.extend(_td1([1.0] * 6, [False] * 5 + [True], [False] * 5 + [True]))
+    rb.extend(_td1([1.0] * 3, [False] * 3, [False] * 3))
+    got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    # One 7-step episode (the first row was written before MultiStep came): one-step returns, not n-step sums.
+    assert got[:7] == pytest.approx([sum(gamma**k for k in range(7 - t)) for t in range(7)])
+
+
+def test_dim_extend_other_than_zero_raises():
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5), dim_extend=1)
+    with pytest.raises(TypeError, match="dim_extend"):
+        rb.extend(_td1([1.0, 1.0], [False, True], [False, True]).unsqueeze(0))
+
+
+def test_recovers_after_a_failed_write():
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))
+    bad = _td1([1.0], [False], [False])
+    bad["observation"] = torch.zeros(1, 3)  # the storage holds [1]-shaped observations: the write fails
+    with pytest.raises(Exception):
+        rb.extend(bad)
+    good = _td1([2.0, 2.0], [False, True], [False, True])
+    with pytest.raises(RuntimeError, match="not stored where"):
+        rb.extend(good)
+    rb.extend(good)
+    got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    assert got[-2:] == pytest.approx([3.0, 2.0])
+    # The first two rows' episode was dropped: no bound, never a wrong one. (Slot 2 holds whatever TorchRL
+    # left there when its write failed.)
+    assert got[:2] == [NEG_INF, NEG_INF]
+
+
+def test_non_tensordict_data_raises():
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    with pytest.raises(TypeError, match="TensorDict"):
+        rb.extend(torch.zeros(3))

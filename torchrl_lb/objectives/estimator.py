@@ -1,6 +1,7 @@
 """The lower-bounded TD(0) target, ``y <- (1 - alpha) * y + alpha * max(f, y)`` (paper, Eq. 5 and 6)."""
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, fields
 
 import torch
@@ -17,8 +18,8 @@ class LowerBoundedTDEstimator(TD0Estimator):
 
     The one-step target ``y = r + gamma * (1 - terminated) * V'`` (``gamma ** steps_to_next_obs`` on
     :class:`~torchrl.envs.MultiStepTransform` batches) becomes ``(1 - alpha) * y + alpha * max(f, y)``, with
-    ``f`` read from the ``lower_bound`` key of the batch. A missing key, or ``f = -inf``, leaves ``y``
-    exactly unchanged. Every off-policy loss of TorchRL computes its target through
+    ``f`` read from the ``lower_bound`` key of the batch. A missing key (warned about once), or ``f = -inf``,
+    leaves ``y`` exactly unchanged. Every off-policy loss of TorchRL computes its target through
     :meth:`value_estimate`, so installing this estimator (see :func:`torchrl_lb.lower_bound`) is all a loss
     needs.
 
@@ -69,6 +70,7 @@ class LowerBoundedTDEstimator(TD0Estimator):
         super().__init__(gamma=gamma, value_network=value_network, **kwargs)
         self.alpha = alpha
         self.diagnostics: dict[str, torch.Tensor] = {}
+        self._warned_missing = False
 
     def value_estimate(
         self,
@@ -82,6 +84,13 @@ class LowerBoundedTDEstimator(TD0Estimator):
         )
         bound = tensordict.get(self.tensor_keys.lower_bound, None)
         if bound is None:
+            if not self._warned_missing:
+                self._warned_missing = True
+                warnings.warn(
+                    f"LowerBoundedTDEstimator: no {self.tensor_keys.lower_bound!r} in the batch, so the target is "
+                    "not bounded. Does the replay buffer have a bound-making transform?",
+                    stacklevel=2,
+                )
             self.diagnostics = {}
             return target
         bound = bound.to(target.dtype).view_as(target)

@@ -5,7 +5,7 @@ import math
 from dataclasses import asdict
 from typing import Any, Iterator
 
-from tensordict import NestedKey
+from tensordict import NestedKey, unravel_key
 from torchrl.data.replay_buffers import ReplayBuffer
 from torchrl.envs.transforms import Compose, Transform
 from torchrl.objectives import DDPGLoss, DiscreteSACLoss, DQNLoss, LossModule, SACLoss, TD3Loss
@@ -31,7 +31,7 @@ def lower_bound(
     bounds: ReplayBuffer | Transform | None = None,
     *,
     alpha: float = 1.0,
-    bound_key: NestedKey = LOWER_BOUND_KEY,
+    bound_key: NestedKey | None = None,
 ) -> LossModule:
     """Installs a :class:`LowerBoundedTDEstimator` into ``loss`` and returns the loss.
 
@@ -42,12 +42,14 @@ def lower_bound(
     Args:
         loss: a ``DQNLoss``, ``DDPGLoss``, ``TD3Loss``, ``SACLoss`` or ``DiscreteSACLoss`` using TD(0) targets.
         bounds: the replay buffer (or its transform) that writes the bounds. Every transform in it that has a
-            discount (``DiscountedReturnToGo``, ``MultiStepTransform``) must use the loss's; a mismatch would
-            make the stored returns bound a different objective, so it raises.
+            discount (``DiscountedReturnToGo``, ``MultiStepTransform``) must use the loss's, and the bound key
+            must be the one its bound-making transforms write; a mismatch raises, since it would bound a
+            different objective or nothing at all.
 
     Keyword Args:
         alpha (float): mixing weight of Eq. 6, in ``[0, 1]``. Defaults to ``1``: ``y <- max(f, y)``.
-        bound_key (NestedKey): where the batch carries ``f``. Defaults to :data:`torchrl_lb.LOWER_BOUND_KEY`.
+        bound_key (NestedKey): where the batch carries ``f``. Defaults to the key the transforms in ``bounds``
+            write, else :data:`torchrl_lb.LOWER_BOUND_KEY`.
 
     Examples:
         >>> from torch import nn
@@ -72,7 +74,9 @@ def lower_bound(
             "MultiStepTransform)."
         )
     gamma = float(current.gamma)
-    _check_discounts(gamma, bounds)
+    transforms = list(_transforms_of(bounds))
+    _check_discounts(gamma, transforms)
+    bound_key = _bound_key(bound_key, transforms)
     estimator = LowerBoundedTDEstimator(
         gamma=gamma,
         value_network=current.value_network,
@@ -87,8 +91,22 @@ def lower_bound(
     return loss
 
 
-def _check_discounts(gamma: float, bounds: ReplayBuffer | Transform | None) -> None:
-    for transform in _transforms_of(bounds):
+def _bound_key(requested: NestedKey | None, transforms: list[Transform]) -> NestedKey:
+    written = {unravel_key(t.bound_key) for t in transforms if hasattr(t, "bound_key")}
+    if requested is None:
+        if len(written) > 1:
+            raise ValueError(f"The buffer's transforms write bounds under several keys {sorted(written)}: pass bound_key.")
+        return written.pop() if written else LOWER_BOUND_KEY
+    if written and unravel_key(requested) not in written:
+        raise ValueError(
+            f"bound_key={requested!r} but the buffer's transforms write {sorted(written)}: the loss would never "
+            "see a bound."
+        )
+    return requested
+
+
+def _check_discounts(gamma: float, transforms: list[Transform]) -> None:
+    for transform in transforms:
         other = getattr(transform, "gamma", None)
         if other is not None and not math.isclose(float(other), gamma, rel_tol=1e-6):
             raise ValueError(

@@ -29,6 +29,7 @@ def resolve_episodes(
     keys: np.ndarray,
     rewards: np.ndarray,
     code: np.ndarray,
+    starts: np.ndarray,
     new_order: np.ndarray,
     gamma: float,
     truncation_value: float,
@@ -40,6 +41,8 @@ def resolve_episodes(
             in time order.
         keys, rewards, code: the new rows (each group in time order; groups may interleave) and their end
             codes.
+        starts: the new rows that begin an episode: whatever came before them in their group and had not
+            ended is closed as truncated.
         new_order: a stable argsort of the new rows by group (NumPy's adaptive sort is the fastest here).
         gamma: the discount.
         truncation_value: ``r_min / (1 - gamma)`` closes a truncated episode's tail; NaN gives it no bound.
@@ -67,6 +70,8 @@ def resolve_episodes(
             row_keys[k, GROUP], row_keys[k, WRITE_ID] = keys[m, GROUP], keys[m, WRITE_ID]
             row_rewards[k] = rewards[m]
             row_code[k] = code[m]
+            if starts[m] and k > 0 and row_keys[k - 1, GROUP] == keys[m, GROUP] and row_code[k - 1] == RUNNING:
+                row_code[k - 1] = TRUNCATED
             j += 1
 
     # One backward pass: G_t = r_t + gamma * G_{t+1}, restarted at every episode end.

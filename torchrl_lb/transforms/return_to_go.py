@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 import weakref
 from typing import Any
 
@@ -33,7 +34,14 @@ from torchrl.data.replay_buffers.writers import RoundRobinWriter
 from torchrl.envs.transforms import Compose, MultiStepTransform, Transform
 
 from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_ID_KEY
-from torchrl_lb.transforms.discounting import WRITE_ID, resolve_episodes, write_bounds
+from torchrl_lb.transforms.discounting import (
+    RUNNING,
+    TERMINATED,
+    TRUNCATED,
+    WRITE_ID,
+    resolve_episodes,
+    write_bounds,
+)
 
 __all__ = ["DiscountedReturnToGo"]
 
@@ -51,6 +59,10 @@ class DiscountedReturnToGo(Transform):
     data (what TorchRL collectors write; rows of one trajectory must come in time order in the flattened
     batch, so ``[num_envs, T]`` batches and their env- or time-major flattenings all work), otherwise by
     position (a ``[num_envs, T]`` batch whose env ``i`` is the same env in every call; ``[T]`` is one env).
+    An episode ends where ``done`` or ``terminated`` is set. A row flagged by ``init_key`` (TorchRL's
+    :class:`~torchrl.envs.InitTracker`) starts a new one: an unfinished episode before it in the same
+    trajectory or env (e.g. after a collector reset, or a resumed run whose collector was not restored) is
+    closed as truncated, so no return is ever stitched across a reset.
 
     Args:
         gamma (float): the discount of the loss, in ``[0, 1)``.
@@ -60,23 +72,32 @@ class DiscountedReturnToGo(Transform):
             :class:`~torchrl.envs.MultiStepTransform` the one-step reward it keeps aside
             (``("next", "original_reward")``) is read instead.
         done_key (NestedKey): end of an episode. Defaults to ``("next", "done")``.
-        terminated_key (NestedKey): true termination (for Atari: end of life). Defaults to
-            ``("next", "terminated")``; if absent, ``done & ~truncated`` (or ``done``) is used.
+        terminated_key (NestedKey): true termination, which ends the episode's return even without ``done``
+            (for Atari: end of life). Defaults to ``("next", "terminated")``; if absent,
+            ``done & ~truncated`` (or ``done``) is used.
         truncated_key (NestedKey): end by time limit. Defaults to ``("next", "truncated")``.
         traj_key (NestedKey or None): trajectory ids. Defaults to ``("collector", "traj_ids")``; ``None``
             always follows episodes by position.
+        init_key (NestedKey or None): marks the first step of an episode. Defaults to ``"is_init"``.
         bound_key (NestedKey): where the bound is written. Defaults to :data:`torchrl_lb.LOWER_BOUND_KEY`.
         reward_floor (float, optional): a known minimum reward ``r_min``. If given, truncated episodes also
-            get the valid bound ``partial return + gamma^L * r_min / (1 - gamma)`` (``L`` steps from ``t`` to
-            the truncation, inclusive). ``0`` gives the paper's bound for non-negative rewards (Section 3.2).
+            get the bound ``partial return + gamma^L * r_min / (1 - gamma)`` (``L`` steps from ``t`` to the
+            truncation, inclusive). ``0`` gives the paper's bound for non-negative rewards (Section 3.2). It is
+            valid only if no future reward can be below ``r_min``: an episode that can terminate yields 0
+            afterwards, so for episodic tasks ``r_min`` must be ``<= 0``.
 
     The buffer must use a 1-D :class:`~torchrl.data.replay_buffers.TensorStorage` (``LazyTensorStorage``,
-    ``LazyMemmapStorage``) and a round-robin writer: the defaults of ``ReplayBuffer``,
+    ``LazyMemmapStorage``), a round-robin writer and ``dim_extend=0``: the defaults of ``ReplayBuffer``,
     ``TensorDictReplayBuffer`` and ``TensorDictPrioritizedReplayBuffer``. One instance serves one buffer.
+    Storage slots carry a write id (:data:`torchrl_lb.WRITE_ID_KEY`), checked before every back-fill (TorchRL's
+    opt-in ``track_generations`` would do too, but it is off by default and process-local).
     The pending episodes are part of the transform's ``state_dict``, which the buffer's
-    ``state_dict``/``dumps`` include. Next to a :class:`~torchrl.envs.MultiStepTransform`, list this transform
-    first, ``Compose(DiscountedReturnToGo(g), MultiStepTransform(n, g))``: a ``Compose`` inverts in reverse,
-    so the return is computed on the rows as they are stored.
+    ``state_dict``/``dumps`` include; restore the collector with the buffer so that trajectory ids go on.
+    Next to a :class:`~torchrl.envs.MultiStepTransform`, list this transform first,
+    ``Compose(DiscountedReturnToGo(g), MultiStepTransform(n, g))``: a ``Compose`` inverts in reverse, so the
+    return is computed on the rows as they are stored. (TorchRL's MultiStep then writes ``[N, T - n]`` on
+    the first call and ``[N, T]`` later, which a 1-D storage of ``[N, T]`` items refuses: use ``[T]``
+    batches there.)
 
     Examples:
         >>> import torch
@@ -118,6 +139,7 @@ class DiscountedReturnToGo(Transform):
         terminated_key: NestedKey = ("next", "terminated"),
         truncated_key: NestedKey = ("next", "truncated"),
         traj_key: NestedKey | None = ("collector", "traj_ids"),
+        init_key: NestedKey | None = "is_init",
         bound_key: NestedKey = LOWER_BOUND_KEY,
         reward_floor: float | None = None,
     ) -> None:
@@ -133,10 +155,13 @@ class DiscountedReturnToGo(Transform):
         self.terminated_key = unravel_key(terminated_key)
         self.truncated_key = unravel_key(truncated_key)
         self.traj_key = None if traj_key is None else unravel_key(traj_key)
+        self.init_key = None if init_key is None else unravel_key(init_key)
         self.bound_key = unravel_key(bound_key)
         self.reward_floor = None if reward_floor is None else float(reward_floor)
         self._buffer_ref: weakref.ref | None = None
         self._bound_caller: int | None = None  # id() of the Compose that runs this transform
+        self._checked_transforms: tuple[int, ...] = ()  # the buffer's transforms when last checked
+        self._warned_positions = False
         self._read_reward_key = self.reward_key
         self._reset_state()
 
@@ -150,6 +175,11 @@ class DiscountedReturnToGo(Transform):
         self._num_envs: int | None = None  # envs followed by position (no trajectory ids)
         self._last_write: tuple[int, int, int, int] | None = None  # (first addr, first id, last addr, last id)
 
+    def _reset_state_keeping_ids(self) -> None:
+        next_write_id = self._next_write_id
+        self._reset_state()
+        self._next_write_id = next_write_id  # ids stay unique, so stale slots never match
+
     def get_extra_state(self) -> dict[str, Any]:
         """The pending episodes, so that a buffer restored from ``state_dict``/``dumps`` loses nothing."""
         return {
@@ -161,6 +191,9 @@ class DiscountedReturnToGo(Transform):
         }
 
     def set_extra_state(self, state: dict[str, Any]) -> None:
+        missing = {"pending_keys", "pending_rewards", "next_write_id", "num_envs", "last_write"} - set(state)
+        if missing:
+            raise ValueError(f"Corrupt DiscountedReturnToGo state: missing {sorted(missing)}.")
         keys, rewards = state["pending_keys"], state["pending_rewards"]
         if keys.dtype != torch.int64 or keys.ndim != 2 or keys.shape[1] != 2 or rewards.shape != keys.shape[:1]:
             raise ValueError(
@@ -202,13 +235,15 @@ class DiscountedReturnToGo(Transform):
             raise ValueError(self.ENV_ERR)
         if tensordict is None:  # an earlier transform (e.g. MultiStepTransform) holds the batch back
             return None
+        if not isinstance(tensordict, TensorDictBase):
+            raise TypeError(f"DiscountedReturnToGo writes TensorDict batches, got {type(tensordict).__name__}.")
         buffer = self._bound_buffer()
         batch_shape = tensordict.batch_size
         num_rows = batch_shape.numel()
         if num_rows == 0:
             return tensordict
         self._check_last_write(buffer)
-        reward_entry, reward, end_code = self._read_steps(tensordict, num_rows)
+        reward_entry, reward, end_code, starts = self._read_steps(tensordict, num_rows)
         group = self._groups(tensordict, batch_shape)
         row_size = batch_shape[1:].numel() if len(batch_shape) > 1 else 1
         capacity_rows = buffer._storage.max_size * row_size
@@ -221,7 +256,7 @@ class DiscountedReturnToGo(Transform):
         floor_value = math.nan if self.reward_floor is None else self.reward_floor / (1.0 - self.gamma)
         bound, old_id, old_bound, self._pending_keys, self._pending_rewards = resolve_episodes(
             self._pending_keys, self._pending_rewards, np.column_stack((group, write_id)), reward, end_code,
-            np.argsort(group, kind="stable"), self.gamma, floor_value,
+            starts, np.argsort(group, kind="stable"), self.gamma, floor_value,
         )
         self._fill_storage(buffer, old_id, old_bound, first_address - first_id, capacity_rows)
         self._last_write = (
@@ -229,7 +264,8 @@ class DiscountedReturnToGo(Transform):
         )
         self._next_write_id += num_rows
         self._forget_overwritten(capacity_rows)
-        bound_entry = torch.from_numpy(bound).to(device=reward_entry.device, dtype=reward_entry.dtype)
+        dtype = reward_entry.dtype if reward_entry.is_floating_point() else torch.get_default_dtype()
+        bound_entry = torch.from_numpy(bound).to(device=reward_entry.device, dtype=dtype)
         tensordict.set(self.bound_key, bound_entry.view(reward_entry.shape))
         tensordict.set(WRITE_ID_KEY, torch.from_numpy(write_id).view(batch_shape))
         return tensordict
@@ -237,8 +273,8 @@ class DiscountedReturnToGo(Transform):
     # ------------------------------------------------------------- reading
     def _read_steps(
         self, tensordict: TensorDictBase, num_rows: int
-    ) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
-        """The reward entry, flat float64 rewards, and each row's end code (running/truncated/terminated)."""
+    ) -> tuple[torch.Tensor, np.ndarray, np.ndarray, np.ndarray]:
+        """The reward entry, flat float64 rewards, each row's end code and its episode-start flag."""
         reward_entry = tensordict.get(self._read_reward_key, None)
         if reward_entry is None:
             raise KeyError(
@@ -248,24 +284,28 @@ class DiscountedReturnToGo(Transform):
         done = tensordict.get(self.done_key, None)
         if done is None:
             raise KeyError(f"DiscountedReturnToGo: done key {self.done_key} not found in the batch.")
-        for name, value in (("reward", reward_entry), ("done", done)):
-            if value.numel() != num_rows:
+        terminated = tensordict.get(self.terminated_key, None)
+        truncated = tensordict.get(self.truncated_key, None) if terminated is None else None
+        starts = None if self.init_key is None else tensordict.get(self.init_key, None)
+        entries = {"reward": reward_entry, "done": done, "terminated": terminated, "truncated": truncated,
+                   "init": starts}
+        for name, value in entries.items():
+            if value is not None and value.numel() != num_rows:
                 raise ValueError(
                     f"DiscountedReturnToGo expects one {name} per transition: got shape "
                     f"{tuple(value.shape)} for a batch of shape {tuple(tensordict.batch_size)}."
                 )
-        reward = _host(reward_entry, np.float64)
+        reward = _host(reward_entry.to(torch.float64), np.float64)
         if not math.isfinite(reward.sum()):
             raise ValueError("DiscountedReturnToGo: the batch has NaN or infinite rewards; nothing was written.")
         done = _host(done, bool)
-        terminated = tensordict.get(self.terminated_key, None)
         if terminated is not None:
-            terminal = done & _host(terminated, bool)
+            terminal = _host(terminated, bool)
         else:
-            truncated = tensordict.get(self.truncated_key, None)
             terminal = done if truncated is None else done & ~_host(truncated, bool)
-        end_code = done.view(np.int8) + terminal.view(np.int8)
-        return reward_entry, reward, end_code
+        end_code = np.where(terminal, TERMINATED, np.where(done, TRUNCATED, RUNNING)).astype(np.int8)
+        starts = np.zeros(num_rows, dtype=bool) if starts is None else _host(starts, bool)
+        return reward_entry, reward, end_code, starts
 
     def _groups(self, tensordict: TensorDictBase, batch_shape: torch.Size) -> np.ndarray:
         """One id per row: the trajectory id, or the env's position when there is none."""
@@ -278,6 +318,13 @@ class DiscountedReturnToGo(Transform):
                     f"got shape {tuple(traj.shape)} for a batch of shape {tuple(batch_shape)}."
                 )
             return _host(traj, np.int64)
+        if not self._warned_positions:
+            self._warned_positions = True
+            warnings.warn(
+                f"DiscountedReturnToGo: no trajectory ids ({self.traj_key}) in the data; following episodes by "
+                "position: env i must be row i of every [num_envs, T] batch, and a flat batch is one env.",
+                stacklevel=4,
+            )
         steps = batch_shape[-1] if len(batch_shape) else 1
         num_envs = num_rows // steps
         if self._num_envs is not None and num_envs != self._num_envs and self.num_pending:
@@ -309,6 +356,8 @@ class DiscountedReturnToGo(Transform):
                 "This DiscountedReturnToGo already serves another replay buffer, whose storage it back-fills; "
                 "give each buffer its own instance."
             )
+        elif tuple(map(id, buffer._transform.transforms)) != self._checked_transforms:
+            self._check_buffer(buffer)  # transforms were added since: check the order and reward key again
         return buffer
 
     def _find_buffer(self) -> ReplayBuffer:
@@ -341,6 +390,8 @@ class DiscountedReturnToGo(Transform):
             )
         if buffer._is_consuming():
             raise TypeError("DiscountedReturnToGo does not support consuming samplers.")
+        if buffer.dim_extend != 0:
+            raise TypeError(f"DiscountedReturnToGo needs dim_extend=0, got {buffer.dim_extend}.")
         order = _inverse_order(buffer._transform)
         position = next((i for i, t in enumerate(order) if t is self), None)
         if position is None:
@@ -351,11 +402,13 @@ class DiscountedReturnToGo(Transform):
                 "where rows are stored. Put DiscountedReturnToGo first in the list, e.g. "
                 "Compose(DiscountedReturnToGo(...), MultiStepTransform(...)): a Compose inverts in reverse."
             )
+        self._read_reward_key = self.reward_key
         for multi_step in (t for t in order[:position] if isinstance(t, MultiStepTransform)):
             # MultiStep rewrites the reward into an n-step sum and keeps the one-step reward aside.
             summed = [unravel_key(("next", key)) for key in multi_step.reward_keys]
             if self.reward_key in summed:
                 self._read_reward_key = ("next", "original_reward")
+        self._checked_transforms = tuple(map(id, buffer._transform.transforms))
 
     @staticmethod
     def _column(buffer: ReplayBuffer, key: NestedKey) -> np.ndarray | torch.Tensor:
@@ -372,10 +425,13 @@ class DiscountedReturnToGo(Transform):
         if last_id - first_id + 1 > len(ids):
             return  # that batch wrapped over itself
         if len(ids) <= last_addr or int(ids[first_addr]) != first_id or int(ids[last_addr]) != last_id:
+            # Unfinished episodes can no longer be bounded exactly: forget them (they keep -inf).
+            self._reset_state_keeping_ids()
             raise RuntimeError(
                 "DiscountedReturnToGo: the previous batch was not stored where the round-robin writer would "
-                "put it. Is a transform after it on write changing the batch, or is the buffer written to "
-                "without its transforms?"
+                "put it: its write failed, a transform after this one on write changed it, or the buffer was "
+                "written to without its transforms. Unfinished episodes were dropped (no bound); this batch "
+                "was not written, and later ones will be bounded again."
             )
 
     # -------------------------------------------------------------- bounds
