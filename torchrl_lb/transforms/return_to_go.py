@@ -13,9 +13,10 @@ it in the replay buffer next to each transition, as the authors' original implem
 Unlike TorchRL's :class:`~torchrl.envs.transforms.Reward2GoTransform`, which treats the tail of every batch and
 every truncation as a termination (and so over-estimates with negative rewards), these are true lower bounds.
 
-The transform keeps the rows of unfinished episodes (group, write id, reward) on the host; on each write one
-compiled pass (:mod:`torchrl_lb.transforms.discounting`) merges the new rows in, computes the returns of the
-episodes that ended and writes them into storage, checking each slot's write id first.
+The transform keeps the rows of unfinished episodes (group, write id, reward) on the host. On each write one
+compiled pass (:func:`~torchrl_lb.transforms.discounting.resolve_episodes`) merges the new rows in and
+computes the returns of the episodes that ended; a second one (``write_bounds``) writes those of stored rows
+into the storage, checking each slot's write id first.
 """
 from __future__ import annotations
 
@@ -34,14 +35,7 @@ from torchrl.data.replay_buffers.writers import RoundRobinWriter
 from torchrl.envs.transforms import Compose, MultiStepTransform, Transform
 
 from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_ID_KEY
-from torchrl_lb.transforms.discounting import (
-    RUNNING,
-    TERMINATED,
-    TRUNCATED,
-    WRITE_ID,
-    resolve_episodes,
-    write_bounds,
-)
+from torchrl_lb.transforms.discounting import WRITE_ID, resolve_episodes, write_bounds
 
 __all__ = ["DiscountedReturnToGo"]
 
@@ -303,7 +297,8 @@ class DiscountedReturnToGo(Transform):
             terminal = _host(terminated, bool)
         else:
             terminal = done if truncated is None else done & ~_host(truncated, bool)
-        end_code = np.where(terminal, TERMINATED, np.where(done, TRUNCATED, RUNNING)).astype(np.int8)
+        # TERMINATED (2) where terminal, TRUNCATED (1) where only done, RUNNING (0) elsewhere.
+        end_code = np.logical_or(done, terminal).view(np.int8) + terminal.view(np.int8)
         starts = np.zeros(num_rows, dtype=bool) if starts is None else _host(starts, bool)
         return reward_entry, reward, end_code, starts
 
