@@ -966,3 +966,22 @@ def test_non_tensordict_data_raises():
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
     with pytest.raises(TypeError, match="TensorDict"):
         rb.extend(torch.zeros(3))
+
+
+def test_tensor_path_for_accelerator_storage(monkeypatch):
+    """Storage on an accelerator is written with tensor indexing instead of the NumPy kernel: run that path
+    on the CPU (no GPU in CI) by handing it tensors, over an overwrite, and compare with the NumPy path."""
+
+    def as_tensor(buffer, key):
+        return buffer._storage._storage.get(key).view(-1)
+
+    results = []
+    for column in (DiscountedReturnToGo._column, as_tensor):
+        monkeypatch.setattr(DiscountedReturnToGo, "_column", staticmethod(column))
+        rb = ReplayBuffer(storage=LazyTensorStorage(4), transform=DiscountedReturnToGo(0.5))
+        rb.extend(_td1([1.0, 2.0, 3.0], [False] * 3, [False] * 3))
+        rb.extend(_td1([4.0, 5.0], [False, True], [False, True]))  # wraps: slot 0 now holds the last step
+        results.append(rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist())
+    assert results[0] == results[1]
+    # Returns of steps 1..4 are 5.125, 6.25, 6.5, 5; step 0's slot was overwritten by step 4.
+    assert results[1] == pytest.approx([5.0, 5.125, 6.25, 6.5])
