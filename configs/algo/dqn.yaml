@@ -1,0 +1,15 @@
+name: dqn
+gamma: 0.99
+lr: 1.0e-3
+adam_eps: 1.0e-7
+hidden: [64, 64]
+batch_size: 128
+buffer_size: 100000
+frames_per_batch: 100
+init_random_frames: 1000
+updates_per_batch: 25
+double_dqn: true
+target_update_interval: 250  # updates between hard target copies
+eps_init: 1.0
+eps_end: 0.05
+eps_anneal_frames: 10000

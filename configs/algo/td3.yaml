@@ -1,0 +1,17 @@
+# As in the paper: DDPG with two critics and a min target (no target-policy noise by default).
+name: td3
+gamma: 0.99
+lr: 1.0e-3
+adam_eps: 1.0e-7
+hidden: [64, 64]
+batch_size: 128
+buffer_size: 100000
+frames_per_batch: 100
+init_random_frames: 1000
+updates_per_batch: 25
+tau: 0.05
+policy_noise: 0.0
+noise_clip: 0.5
+sigma_init: 0.5
+sigma_end: 0.1
+sigma_anneal_frames: 20000

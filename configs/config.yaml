@@ -1,0 +1,25 @@
+# One run: `python sota-implementations/train.py env=mountaincar algo=dqn method=lb_dr seed=3`.
+# A sweep: `python sota-implementations/train.py -m method=none,lb_dr seed=0,1,2`.
+defaults:
+  - env: cartpole
+  - algo: dqn
+  - method: none
+  - logger: csv
+  - collector: single
+  - _self_
+
+seed: 0
+total_frames: 20000
+progress_bar: true
+
+eval:
+  every_frames: 2000
+  episodes: 5
+  max_steps: 1000
+
+hydra:
+  run:
+    dir: outputs/${now:%Y-%m-%d_%H-%M-%S}_${env.name}_${algo.name}_${method.name}_seed${seed}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${env.name}_${algo.name}_${method.name}_seed${seed}

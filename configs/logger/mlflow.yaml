@@ -1,0 +1,2 @@
+kind: mlflow
+experiment: torchrl-lb

@@ -1,0 +1,2 @@
+kind: tensorboard
+experiment: logs

@@ -1,0 +1,5 @@
+kind: wandb
+experiment: torchrl-lb
+kwargs:
+  project: torchrl-lb
+  offline: true

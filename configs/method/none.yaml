@@ -1,0 +1,2 @@
+# The baseline: the loss's plain TD(0) target.
+name: none

@@ -1,0 +1,22 @@
+"""Every algorithm x method runs end to end on a classic task for a few hundred frames, and logs."""
+import pytest
+from trainer_configs import SMOKE, config
+
+from torchrl_lb.trainer import train
+
+ENV_OF = {"dqn": "mountaincar", "discrete_sac": "cartpole", "ddpg": "mountaincar_continuous",
+          "td3": "mountaincar_continuous", "sac": "mountaincar_continuous"}
+
+
+@pytest.mark.parametrize("method", ["none", "lb_dr"])
+@pytest.mark.parametrize("algo", sorted(ENV_OF))
+def test_smoke_run(algo, method, tmp_path):
+    cfg = config(f"algo={algo}", f"env={ENV_OF[algo]}", f"method={method}", *SMOKE)
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] == 400
+    assert "eval/return" in metrics
+    assert any(key.startswith("train/loss") for key in metrics)
+    assert ("lower_bound/frac_bound_higher" in metrics) == (method == "lb_dr")
+    scalars = tmp_path / "logs" / "scalars"
+    assert (scalars / "eval" / "return.csv").read_text().strip()
+    assert (tmp_path / "config.yaml").exists()
