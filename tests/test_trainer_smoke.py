@@ -20,3 +20,9 @@ def test_smoke_run(algo, method, tmp_path):
     scalars = tmp_path / "logs" / "scalars"
     assert (scalars / "eval" / "return.csv").read_text().strip()
     assert (tmp_path / "config.yaml").exists()
+
+
+def test_multi_process_collector_feeds_the_lower_bounded_buffer(tmp_path):
+    cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "collector=multi_sync", *SMOKE)
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] == 400 and "lower_bound/frac_bounded" in metrics

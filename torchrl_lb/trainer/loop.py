@@ -62,6 +62,7 @@ def _collector(cfg: DictConfig, algo: Algorithm) -> Collector | MultiSyncCollect
     else:
         raise ValueError(f"Unknown collector kind {cfg.collector.kind!r}: single or multi_sync.")
     collector.set_seed(cfg.seed)
+    collector.reset()  # the envs were first reset unseeded, when the collector was built
     return collector
 
 
