@@ -11,6 +11,13 @@ defaults:
 seed: 0
 total_frames: 20000
 progress_bar: true
+# Resume the run in this directory from its latest checkpoint (same config).
+resume: null
+
+checkpoint:
+  # Every checkpoint also reseeds and resets the envs (cutting their episodes), so that a resumed run
+  # continues exactly like an uninterrupted one. 0 disables checkpoints.
+  every_frames: 10000
 
 eval:
   every_frames: 2000

@@ -985,3 +985,21 @@ def test_tensor_path_for_accelerator_storage(monkeypatch):
     assert results[0] == results[1]
     # Returns of steps 1..4 are 5.125, 6.25, 6.5, 5; step 0's slot was overwritten by step 4.
     assert results[1] == pytest.approx([5.0, 5.125, 6.25, 6.5])
+
+
+@pytest.mark.parametrize("floor", [None, -1.0])
+def test_end_episodes_closes_pending_as_truncated(floor):
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=floor))
+    rb.extend(_td1([1.0, 2.0], [False, False], [False, False], traj=[3, 3]))
+    rb.extend(_td1([4.0], [False], [False], traj=[7]))
+    rtg = rb._transform[0]
+    rtg.end_episodes()
+    assert rtg.num_pending == 0
+    got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    if floor is None:
+        assert got == [NEG_INF] * 3
+    else:  # tails closed by r_min / (1 - gamma) = -2
+        assert got == pytest.approx([1.0 + 0.5 * 2.0 + 0.25 * -2.0, 2.0 + 0.5 * -2.0, 4.0 + 0.5 * -2.0])
+    rb.extend(_td1([5.0], [True], [True], traj=[3]))  # the same id again is a new episode now
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[3] == 5.0
+    assert got[:2] == rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[:2]

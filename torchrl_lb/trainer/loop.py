@@ -21,6 +21,7 @@ from tqdm import tqdm
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound
 from torchrl_lb.trainer.algorithms import Algorithm, build_algorithm
+from torchrl_lb.trainer.checkpoint import latest_checkpoint, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchrl_lb.trainer.envs import env_factory
 
 __all__ = ["train", "check_config"]
@@ -45,12 +46,13 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _collector(cfg: DictConfig, algo: Algorithm) -> Collector | MultiSyncCollector:
+def _collector(cfg: DictConfig, algo: Algorithm, frames_done: int) -> Collector | MultiSyncCollector:
+    """The collector for the frames still to come (all of them, or what is left after a resume)."""
     kwargs = dict(
         policy=algo.exploration_policy,
         frames_per_batch=cfg.algo.frames_per_batch,
-        total_frames=cfg.total_frames,
-        init_random_frames=cfg.algo.init_random_frames,
+        total_frames=cfg.total_frames - frames_done,
+        init_random_frames=max(0, cfg.algo.init_random_frames - frames_done),
         device="cpu",
     )
     if cfg.collector.kind == "single":
@@ -61,9 +63,15 @@ def _collector(cfg: DictConfig, algo: Algorithm) -> Collector | MultiSyncCollect
         )
     else:
         raise ValueError(f"Unknown collector kind {cfg.collector.kind!r}: single or multi_sync.")
-    collector.set_seed(cfg.seed)
-    collector.reset()  # the envs were first reset unseeded, when the collector was built
+    _reset_envs(collector, cfg.seed + frames_done)
     return collector
+
+
+def _reset_envs(collector, seed: int) -> None:
+    """Reseeds and resets the collector's envs: how a run starts, and what every checkpoint does, so that a
+    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed)."""
+    collector.set_seed(seed)
+    collector.reset()
 
 
 def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
@@ -108,12 +116,23 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch) -> dict[st
     return metrics
 
 
+def _run_config(cfg: DictConfig) -> dict:
+    """What must match between a run and its resumption (everything but how it is watched or resumed)."""
+    config = OmegaConf.to_container(cfg, resolve=True)
+    for key in ("resume", "progress_bar"):
+        config.pop(key, None)
+    return config
+
+
 def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
-    """Runs one experiment described by ``cfg``; logs under ``run_dir`` and returns the last metrics."""
+    """Runs one experiment described by ``cfg``; logs under ``run_dir`` and returns the last metrics.
+
+    With ``cfg.resume`` set, ``run_dir`` is that earlier run's directory and training continues from its
+    latest checkpoint.
+    """
     check_config(cfg)
-    run_dir = Path(run_dir)
+    run_dir = Path(cfg.resume) if cfg.get("resume") else Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
     _seed_everything(cfg.seed)
 
     spec_env = env_factory(cfg.env)()
@@ -123,18 +142,29 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     if cfg.method.name == "lb_dr":
         lower_bound(algo.loss, rb, alpha=cfg.method.alpha)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
+    counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
+                "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
+    restored = _restore(cfg, run_dir, algo, optimizer, rb) if cfg.get("resume") else None
+    if restored is None:
+        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+    else:
+        counters = dict(restored["counters"])
     eval_env = env_factory(cfg.env)()
-    eval_env.set_seed(cfg.seed + 10_000)
-    collector = _collector(cfg, algo)
+    collector = _collector(cfg, algo, counters["frames"])
     logger = _logger(cfg, run_dir)
+    if restored is not None:
+        set_rng_state(restored["rng"])  # last: building the collector draws random numbers
+    bounds = next((t for t in rb.transform if isinstance(t, DiscountedReturnToGo)), None)
 
-    frames, updates, metrics = 0, 0, {}
-    next_eval = cfg.eval.every_frames
-    start = time.perf_counter()
-    progress = tqdm(total=cfg.total_frames, disable=not cfg.progress_bar, desc=f"{cfg.algo.name}/{cfg.method.name}")
+    metrics = {}
+    start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
+    progress = tqdm(
+        total=cfg.total_frames, initial=counters["frames"], disable=not cfg.progress_bar,
+        desc=f"{cfg.algo.name}/{cfg.method.name}",
+    )
     for data in collector:
         rb.extend(data.reshape(-1))
-        frames += data.numel()
+        frames = counters["frames"] = counters["frames"] + data.numel()
         algo.anneal(data.numel())
         metrics = {"frames": frames}
         ended = data["next", "done"].squeeze(-1)
@@ -143,19 +173,57 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         if frames >= cfg.algo.init_random_frames:
             for _ in range(cfg.algo.updates_per_batch):
                 metrics.update(_update(algo, optimizer, rb.sample()))
-                updates += 1
+                counters["updates"] += 1
             collector.update_policy_weights_()
         elapsed = time.perf_counter() - start
-        metrics.update({"perf/frames_per_s": frames / elapsed, "perf/updates_per_s": updates / elapsed})
-        if frames >= next_eval or frames >= cfg.total_frames:
+        metrics["perf/frames_per_s"] = (frames - start_frames) / elapsed
+        metrics["perf/updates_per_s"] = (counters["updates"] - start_updates) / elapsed
+        if frames >= counters["next_eval"] or frames >= cfg.total_frames:
+            eval_env.set_seed(cfg.seed + 10_000 + frames)  # evaluation episodes depend on nothing but the step
             metrics.update(evaluate(algo.policy, eval_env, cfg.eval.episodes, cfg.eval.max_steps))
-            next_eval += cfg.eval.every_frames
+            counters["next_eval"] += cfg.eval.every_frames
         for key, value in metrics.items():
             if key != "frames":
                 logger.log_scalar(key, value, step=frames)
         progress.update(data.numel())
         progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
+        if frames >= counters["next_checkpoint"] and frames < cfg.total_frames:
+            counters["next_checkpoint"] += cfg.checkpoint.every_frames
+            if bounds is not None:
+                bounds.end_episodes()  # the reset below cuts every episode
+            _reset_envs(collector, cfg.seed + frames)
+            _save(cfg, run_dir, algo, optimizer, rb, counters)
     progress.close()
     collector.shutdown()
     eval_env.close()
     return metrics
+
+
+def _save(cfg, run_dir: Path, algo: Algorithm, optimizer, rb, counters: dict) -> None:
+    state = {
+        "config": _run_config(cfg),
+        "counters": dict(counters),
+        "loss": algo.loss.state_dict(),
+        "exploration": algo.exploration_policy.state_dict(),
+        "target_updater": {"counter": getattr(algo.target_updater, "counter", 0)},
+        "optimizer": optimizer.state_dict(),
+        "rng": rng_state(),
+    }
+    save_checkpoint(run_dir, counters["frames"], state, rb)
+
+
+def _restore(cfg, run_dir: Path, algo: Algorithm, optimizer, rb) -> dict:
+    """Loads the latest checkpoint into the algorithm, optimiser and buffer; returns the saved state."""
+    path = latest_checkpoint(run_dir)
+    state = load_checkpoint(path, rb)
+    if state.get("config") != _run_config(cfg):
+        raise ValueError(
+            f"Checkpoint {path} was written by a run with another config; resume with the same config "
+            f"(see {run_dir / 'config.yaml'})."
+        )
+    algo.loss.load_state_dict(state["loss"])
+    algo.exploration_policy.load_state_dict(state["exploration"])
+    if hasattr(algo.target_updater, "counter"):
+        algo.target_updater.counter = state["target_updater"]["counter"]
+    optimizer.load_state_dict(state["optimizer"])
+    return state

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["GROUP", "WRITE_ID", "RUNNING", "TRUNCATED", "TERMINATED", "resolve_episodes", "write_bounds"]
+__all__ = ["GROUP", "WRITE_ID", "RUNNING", "TRUNCATED", "TERMINATED", "resolve_episodes", "truncated_returns", "write_bounds"]
 
 #: Columns of a row's keys.
 GROUP, WRITE_ID = 0, 1
@@ -124,3 +124,18 @@ def write_bounds(
         address = (write_id[k] + offset) % capacity
         if id_column[address] == write_id[k]:
             bound_column[address] = bound[k]
+
+
+@njit(cache=True, nogil=True)
+def truncated_returns(keys: np.ndarray, rewards: np.ndarray, gamma: float, truncation_value: float) -> np.ndarray:
+    """Returns of rows sorted by group (each in time order) whose episodes are all cut at their group's last
+    row, the tail closed by ``truncation_value``."""
+    count = keys.shape[0]
+    out = np.empty(count, dtype=np.float64)
+    ret = 0.0
+    for k in range(count - 1, -1, -1):
+        if k == count - 1 or keys[k + 1, GROUP] != keys[k, GROUP]:
+            ret = truncation_value
+        ret = rewards[k] + gamma * ret
+        out[k] = ret
+    return out

@@ -35,7 +35,7 @@ from torchrl.data.replay_buffers.writers import RoundRobinWriter
 from torchrl.envs.transforms import Compose, MultiStepTransform, Transform
 
 from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_ID_KEY
-from torchrl_lb.transforms.discounting import WRITE_ID, resolve_episodes, write_bounds
+from torchrl_lb.transforms.discounting import WRITE_ID, resolve_episodes, truncated_returns, write_bounds
 
 __all__ = ["DiscountedReturnToGo"]
 
@@ -205,6 +205,21 @@ class DiscountedReturnToGo(Transform):
         state = super().__getstate__()
         state["_buffer_ref"] = state["_bound_caller"] = None  # re-bound on first use
         return state
+
+    def end_episodes(self) -> None:
+        """Closes every unfinished episode as truncated, e.g. before the collector's envs are reset.
+
+        Their transitions keep ``-inf``, or get the ``reward_floor`` bound, and nothing is left pending.
+        """
+        buffer = None if self._buffer_ref is None else self._buffer_ref()
+        if self.reward_floor is not None and self.num_pending and buffer is not None:
+            floor_value = self.reward_floor / (1.0 - self.gamma)
+            returns = truncated_returns(self._pending_keys, self._pending_rewards, self.gamma, floor_value)
+            row_size = buffer._storage._storage.batch_size[1:].numel()
+            capacity_rows = buffer._storage.max_size * row_size
+            offset = buffer._writer._cursor * row_size - self._next_write_id
+            self._fill_storage(buffer, self._pending_keys[:, WRITE_ID], returns, offset, capacity_rows)
+        self._reset_state_keeping_ids()
 
     @property
     def num_pending(self) -> int:

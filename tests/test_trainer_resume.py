@@ -1,0 +1,78 @@
+"""A run killed with SIGKILL and resumed from its last checkpoint logs the same metrics afterwards as an
+uninterrupted run; broken or foreign checkpoints give clear errors."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from trainer_configs import SMOKE, config
+
+from torchrl_lb.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=3000",
+       "algo.updates_per_batch=10", "checkpoint.every_frames=500", "eval.every_frames=500"]
+
+
+def _metrics(run_dir: Path) -> dict[str, dict[int, str]]:
+    """Every logged scalar but wall-clock rates, as {name: {step: value}} (last value wins)."""
+    scalars = run_dir / "logs" / "scalars"
+    out = {}
+    for path in scalars.rglob("*.csv"):
+        name = str(path.relative_to(scalars))
+        if name.startswith("perf"):
+            continue
+        rows = (line.split(",") for line in path.read_text().split())
+        out[name] = {int(step): value for step, value in rows}
+    return out
+
+
+def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
+    reference = tmp_path / "reference"
+    train(config(*RUN), run_dir=reference)
+
+    killed = tmp_path / "killed"
+    process = subprocess.Popen(
+        [sys.executable, str(ROOT / "sota-implementations" / "train.py"), *RUN, f"hydra.run.dir={killed}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT,
+    )
+    deadline = time.monotonic() + 120
+    while not list((killed / "checkpoints").glob("frames_*")):
+        assert process.poll() is None, "the run ended before its first checkpoint"
+        assert time.monotonic() < deadline, "no checkpoint after 120 s"
+        time.sleep(0.02)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert process.returncode == -signal.SIGKILL
+    checkpoint_frames = int(sorted((killed / "checkpoints").glob("frames_*"))[-1].name.split("_")[1])
+    assert checkpoint_frames < 3000
+
+    train(config(*RUN, f"resume={killed}"), run_dir=tmp_path / "unused")
+    expected, resumed = _metrics(reference), _metrics(killed)
+    assert expected.keys() == resumed.keys()
+    for name, values in expected.items():
+        after = {step: value for step, value in values.items() if step > checkpoint_frames}
+        assert after, name
+        assert {step: resumed[name].get(step) for step in after} == after, name
+
+
+def test_resume_refuses_a_different_config(tmp_path):
+    train(config(*RUN, "total_frames=1000"), run_dir=tmp_path)
+    with pytest.raises(ValueError, match="another config"):
+        train(config(*RUN, "total_frames=1000", "algo.lr=0.5", f"resume={tmp_path}"))
+
+
+def test_resume_refuses_a_corrupt_checkpoint(tmp_path):
+    train(config(*RUN, "total_frames=1000"), run_dir=tmp_path)
+    latest = sorted((tmp_path / "checkpoints").glob("frames_*"))[-1]
+    (latest / "state.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(RuntimeError, match="corrupt or incomplete"):
+        train(config(*RUN, "total_frames=1000", f"resume={tmp_path}"))
+
+
+def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="No checkpoint"):
+        train(config(*RUN, f"resume={tmp_path}"))
