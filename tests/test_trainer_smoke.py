@@ -16,6 +16,7 @@ def test_smoke_run(algo, method, tmp_path):
     assert metrics["frames"] == 400
     assert "eval/return" in metrics
     assert any(key.startswith("train/loss") for key in metrics)
+    assert "train/q_value" in metrics and "perf/frames_per_s" in metrics and "perf/updates_per_s" in metrics
     assert ("lower_bound/frac_bound_higher" in metrics) == (method == "lb_dr")
     scalars = tmp_path / "logs" / "scalars"
     assert (scalars / "eval" / "return.csv").read_text().strip()

@@ -9,6 +9,7 @@ from typing import Callable
 
 import torch
 from omegaconf import DictConfig
+from tensordict import TensorDictBase
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.envs import EnvBase
@@ -49,6 +50,20 @@ class Algorithm:
     exploration_policy: TensorDictModule  # acts while collecting
     target_updater: TargetNetUpdater
     anneal: Callable[[int], None]  # advances exploration schedules by a number of frames
+
+    @torch.no_grad()
+    def q_value(self, batch: TensorDictBase) -> torch.Tensor:
+        """The learned Q(s, a) of the batch's actions (first critic), as the paper's learned-value plots use."""
+        loss = self.loss
+        if hasattr(loss, "qvalue_network_params"):
+            network, params = loss.qvalue_network, loss.qvalue_network_params[0]
+        else:
+            network, params = loss.value_network, loss.value_network_params
+        with params.to_module(network):
+            out = network(batch.select(*network.in_keys).clone())
+        if "state_action_value" in out.keys():
+            return out["state_action_value"].squeeze(-1)
+        return (out["action_value"] * batch["action"]).sum(-1)  # discrete: one-hot actions
 
 
 def _mlp(inputs: int, outputs: int, cfg: DictConfig) -> nn.Module:

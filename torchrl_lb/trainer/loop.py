@@ -111,6 +111,7 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch) -> dict[st
     optimizer.step()
     algo.target_updater.step()
     metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
+    metrics["train/q_value"] = float(algo.q_value(batch).mean())
     for key, value in getattr(algo.loss.value_estimator, "diagnostics", {}).items():
         metrics[f"lower_bound/{key}"] = float(value)
     return metrics
