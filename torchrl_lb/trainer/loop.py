@@ -103,13 +103,17 @@ def evaluate(policy, env: EnvBase, episodes: int, max_steps: int) -> dict[str, f
     return metrics
 
 
-def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch) -> dict[str, float]:
+def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report: bool) -> dict[str, float]:
+    """One gradient step; with ``report``, also the metrics of this update (done once per iteration, since
+    only the last update's are logged and the learned-Q readout costs a forward pass)."""
     losses = algo.loss(batch)
     total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     optimizer.step()
     algo.target_updater.step()
+    if not report:
+        return {}
     metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
     metrics["train/q_value"] = float(algo.q_value(batch).mean())
     for key, value in getattr(algo.loss.value_estimator, "diagnostics", {}).items():
@@ -172,8 +176,9 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         if ended.any():
             metrics["train/return"] = float(data["next", "episode_reward"][ended].mean())
         if frames >= cfg.algo.init_random_frames:
-            for _ in range(cfg.algo.updates_per_batch):
-                metrics.update(_update(algo, optimizer, rb.sample()))
+            for update in range(cfg.algo.updates_per_batch):
+                last = update == cfg.algo.updates_per_batch - 1
+                metrics.update(_update(algo, optimizer, rb.sample(), report=last))
                 counters["updates"] += 1
             collector.update_policy_weights_()
         elapsed = time.perf_counter() - start
