@@ -29,9 +29,12 @@ def test_table_against_hand_computation(sweep):
     steps, mean, std = mean_curve([r for r in runs if r.method == "lb_dr"])
     assert steps.tolist() == [100, 200] and mean.tolist() == [6.0, 32.0] and std.tolist() == [1.0, 2.0]
     table = summary_table(runs, threshold=12.0)
-    assert "| lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 |" in table  # mean 6 at 100, 32 at 200
-    assert "| none | 2 | 300 | 22.00 +- 2.00 | 200 |" in table  # mean 1, 12, 22
-    assert "not reached" in summary_table(runs, threshold=100.0)
+    # lb_dr: mean 6 at 100, 32 at 200; seeds reach 12 at 200 and 200. none: mean 1, 12, 22; seeds at 300, 200.
+    assert "| lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 | 200 (2/2 seeds reach it) |" in table
+    assert "| none | 2 | 300 | 22.00 +- 2.00 | 200 | 250 (2/2 seeds reach it) |" in table
+    assert "not reached (0/2 seeds reach it)" in summary_table(runs, threshold=100.0)
+    assert "lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 | 200 (2/2" in summary_table(runs, threshold=30.0)
+    assert "none | 2 | 300 | 22.00 +- 2.00 | not reached | not reached (0/2" in summary_table(runs, threshold=30.0)
 
 
 def test_main_writes_plot_and_table(sweep, capsys):

@@ -9,6 +9,7 @@ method, the final value and the frames at which the mean curve first reaches the
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -63,19 +64,33 @@ def _by_method(runs: list[Run]) -> dict[str, list[Run]]:
     return methods
 
 
+def frames_to_threshold(run: Run, threshold: float) -> float:
+    """The first logged step where the run reaches ``threshold`` (``inf`` if it never does)."""
+    hits = np.flatnonzero(run.values >= threshold)
+    return float(run.steps[hits[0]]) if hits.size else math.inf
+
+
 def summary_table(runs: list[Run], threshold: float | None) -> str:
-    """Markdown: per method, the seeds, the final mean +- std, and the first frames where the mean curve
-    reaches ``threshold`` ("not reached" otherwise)."""
-    lines = ["| method | seeds | frames | final (mean +- std) | frames to threshold |", "|---|---|---|---|---|"]
+    """Markdown: per method, the seeds, the final mean +- std, the first frames where the mean curve
+    reaches ``threshold``, and the median over seeds of each seed's frames to reach it."""
+    lines = [
+        "| method | seeds | frames | final (mean +- std) | mean curve reaches threshold at | "
+        "median frames to threshold (per seed) |",
+        "|---|---|---|---|---|---|",
+    ]
     for method, group in sorted(_by_method(runs).items()):
         steps, mean, std = mean_curve(group)
-        if threshold is None:
-            reach = "n/a"
-        else:
+        reach = median = "n/a"
+        if threshold is not None:
             hits = np.flatnonzero(mean >= threshold)
             reach = f"{int(steps[hits[0]])}" if hits.size else "not reached"
+            per_seed = [frames_to_threshold(run, threshold) for run in group]
+            reached = sum(math.isfinite(f) for f in per_seed)
+            middle = float(np.median(per_seed))
+            median = f"{middle:.0f}" if math.isfinite(middle) else "not reached"
+            median += f" ({reached}/{len(group)} seeds reach it)"
         lines.append(
-            f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} | {reach} |"
+            f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} | {reach} | {median} |"
         )
     return "\n".join(lines)
 
