@@ -23,6 +23,8 @@ eval:
   every_frames: 2000
   episodes: 5
   max_steps: 1000
+  policy: deterministic  # or epsilon: `epsilon` of the actions random
+  epsilon: 0.05
 
 hydra:
   run:

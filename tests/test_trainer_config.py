@@ -29,6 +29,7 @@ def test_typos_fail_with_hydra_errors():
         (["algo=dqn", "env=mountaincar_continuous"], "needs discrete actions"),
         (["algo=sac", "env=cartpole"], "needs continuous actions"),
         (["method=lb_dr", "method.alpha=1.5"], "alpha"),
+        (["eval.policy=greedyish"], "eval.policy"),
     ],
 )
 def test_impossible_combinations_fail_before_training(overrides, message, tmp_path):

@@ -27,3 +27,9 @@ def test_multi_process_collector_feeds_the_lower_bounded_buffer(tmp_path):
     cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "collector=multi_sync", *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 400 and "lower_bound/frac_bounded" in metrics
+
+
+@pytest.mark.parametrize("algo", ["dqn", "sac"])
+def test_epsilon_evaluation_policy(algo, tmp_path):
+    cfg = config(f"algo={algo}", f"env={ENV_OF[algo]}", "eval.policy=epsilon", "eval.epsilon=0.5", *SMOKE)
+    assert "eval/return" in train(cfg, run_dir=tmp_path)

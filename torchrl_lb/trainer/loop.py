@@ -17,6 +17,8 @@ from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.record.loggers import Logger, get_logger
+from tensordict.nn import TensorDictSequential
+from torchrl.modules import EGreedyModule
 from tqdm import tqdm
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound
@@ -38,6 +40,8 @@ def check_config(cfg: DictConfig) -> None:
         raise ValueError(f"method={cfg.method.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
     if cfg.method.name != "none" and not 0.0 <= cfg.method.alpha <= 1.0:
         raise ValueError(f"method.alpha must be in [0, 1], got {cfg.method.alpha}.")
+    if cfg.eval.policy not in ("deterministic", "epsilon"):
+        raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
 
 
 def _seed_everything(seed: int) -> None:
@@ -85,6 +89,16 @@ def _logger(cfg: DictConfig, run_dir: Path) -> Logger:
     return get_logger(
         cfg.logger.kind, logger_name=str(run_dir), experiment_name=cfg.logger.experiment, **cfg.logger.get("kwargs", {})
     )
+
+
+def _eval_policy(eval_cfg: DictConfig, algo: Algorithm, env: EnvBase):
+    """The deterministic policy, or it with a fixed share ``epsilon`` of random actions (Atari's 5%)."""
+    if eval_cfg.policy == "deterministic":
+        return algo.policy
+    if eval_cfg.policy == "epsilon":
+        noise = EGreedyModule(env.action_spec, eps_init=eval_cfg.epsilon, eps_end=eval_cfg.epsilon)
+        return TensorDictSequential(algo.policy, noise)
+    raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {eval_cfg.policy!r}.")
 
 
 @torch.no_grad()
@@ -155,6 +169,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     else:
         counters = dict(restored["counters"])
     eval_env = env_factory(cfg.env)()
+    eval_policy = _eval_policy(cfg.eval, algo, eval_env)
     collector = _collector(cfg, algo, counters["frames"])
     logger = _logger(cfg, run_dir)
     if restored is not None:
@@ -186,7 +201,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         metrics["perf/updates_per_s"] = (counters["updates"] - start_updates) / elapsed
         if frames >= counters["next_eval"] or frames >= cfg.total_frames:
             eval_env.set_seed(cfg.seed + 10_000 + frames)  # evaluation episodes depend on nothing but the step
-            metrics.update(evaluate(algo.policy, eval_env, cfg.eval.episodes, cfg.eval.max_steps))
+            metrics.update(evaluate(eval_policy, eval_env, cfg.eval.episodes, cfg.eval.max_steps))
             counters["next_eval"] += cfg.eval.every_frames
         for key, value in metrics.items():
             if key != "frames":
