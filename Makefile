@@ -27,3 +27,4 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_estimator.py
 	$(PY) benchmarks/bench_write_path.py
+	$(PY) benchmarks/bench_trainer.py

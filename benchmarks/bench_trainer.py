@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import torch
+from tensordict.nn import TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
@@ -22,7 +23,6 @@ from torchrl.envs import Compose, DoubleToFloat, GymEnv, InitTracker, RewardSum,
 from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 from torchrl.record.loggers import CSVLogger
-from tensordict.nn import TensorDictSequential
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from trainer_configs import config  # noqa: E402
@@ -85,7 +85,8 @@ def minimal_loop(cfg, method: str, log_dir: str) -> tuple[float, float]:
             logger.log_scalar("train/return", float(data["next", "episode_reward"][ended].mean()), step=frames)
         if frames >= next_eval:
             eval_env.set_seed(cfg.seed + frames)
-            logger.log_scalar("eval/return", evaluate(actor, eval_env, cfg.eval.episodes, cfg.eval.max_steps)["eval/return"], step=frames)
+            returns = evaluate(actor, eval_env, cfg.eval.episodes, cfg.eval.max_steps)["eval/return"]
+            logger.log_scalar("eval/return", returns, step=frames)
             next_eval += cfg.eval.every_frames
     elapsed = time.perf_counter() - start
     collector.shutdown()

@@ -13,12 +13,12 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
+from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
-from torchrl.record.loggers import Logger, get_logger
-from tensordict.nn import TensorDictSequential
 from torchrl.modules import EGreedyModule
+from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound
