@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"No run under {args.sweep_dir} has logged {args.metric}.")
     table = summary_table(runs, args.threshold)
     out = args.sweep_dir / "learning_curves"
-    plot_curves(runs, args.metric, out, title=str(args.sweep_dir.name))
+    plot_curves(runs, args.metric, out, title=str(args.sweep_dir.resolve().name))
     (args.sweep_dir / "summary.md").write_text(table + "\n")
     print(table)
     print(f"\nplot: {out.with_suffix('.png')}, table: {args.sweep_dir / 'summary.md'}")
