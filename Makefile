@@ -16,7 +16,6 @@ $(STAMP): pyproject.toml
 # learning-curve plot and table (outputs/main/learning_curves.png, outputs/main/summary.md).
 MAIN_SWEEP ?= outputs/main
 main: $(STAMP)
-	$(PY) -m torchrl_lb.tabular
 	$(PY) sota-implementations/train.py -m env=cartpole algo=dqn method=none,lb_dr seed=0,1 \
 		total_frames=30000 eval.every_frames=2000 hydra.sweep.dir=$(MAIN_SWEEP)
 	$(PY) -m torchrl_lb.report $(MAIN_SWEEP) --threshold 475  # env.reward_threshold of cartpole
