@@ -7,6 +7,7 @@ defaults:
   - logger: csv
   - collector: single
   - _self_
+  - experiment: null  # a named bundle of settings that overrides the above, e.g. experiment=mountaincar_dqn
 
 seed: 0
 total_frames: 20000

@@ -16,6 +16,12 @@ def test_defaults_compose():
     assert config("method=lb_dr", "method.alpha=0.5").method.alpha == 0.5
 
 
+def test_experiment_bundles_compose():
+    cfg = config("experiment=mountaincar_dqn", "method=lb_dr")
+    assert (cfg.env.name, cfg.algo.name, cfg.algo.lr, cfg.total_frames) == ("MountainCar-v0", "dqn", 4e-3, 120000)
+    assert cfg.method.name == "lb_dr"
+
+
 def test_typos_fail_with_hydra_errors():
     with pytest.raises(ConfigCompositionException):
         config("algo=dqnn")
