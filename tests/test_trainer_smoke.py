@@ -33,3 +33,9 @@ def test_multi_process_collector_feeds_the_lower_bounded_buffer(tmp_path):
 def test_epsilon_evaluation_policy(algo, tmp_path):
     cfg = config(f"algo={algo}", f"env={ENV_OF[algo]}", "eval.policy=epsilon", "eval.epsilon=0.5", *SMOKE)
     assert "eval/return" in train(cfg, run_dir=tmp_path)
+
+
+def test_tensorboard_logger_by_config(tmp_path):
+    cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "logger=tensorboard", *SMOKE)
+    train(cfg, run_dir=tmp_path)
+    assert list(tmp_path.rglob("events.out.tfevents.*"))
