@@ -9,3 +9,5 @@ frames_per_batch: 100
 init_random_frames: 1000
 updates_per_batch: 25
 tau: 0.05
+alpha_init: 1.0
+fixed_alpha: false

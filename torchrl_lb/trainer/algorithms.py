@@ -156,7 +156,10 @@ def _sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
         return_log_prob=False,
     )
     critic = ValueOperator(_Critic(obs_dim, act_dim, cfg), in_keys=["observation", "action"])
-    loss = SACLoss(actor, critic, action_spec=env.action_spec, num_qvalue_nets=2)
+    loss = SACLoss(
+        actor, critic, action_spec=env.action_spec, num_qvalue_nets=2, alpha_init=cfg.alpha_init,
+        fixed_alpha=cfg.fixed_alpha,
+    )
     loss.make_value_estimator(gamma=cfg.gamma)
     return Algorithm(loss, actor, actor, SoftUpdate(loss, tau=cfg.tau), _no_anneal)
 
