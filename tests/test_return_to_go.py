@@ -561,7 +561,7 @@ def test_bad_input_add_nan(tmp_path):
 def test_env_placement_raises():
     from torchrl.testing.mocking_classes import ContinuousActionVecMockEnv
 
-    with pytest.raises((ValueError, RuntimeError, TypeError, NotImplementedError)):
+    with pytest.raises(ValueError, match="replay-buffer transform"):
         env = TransformedEnv(ContinuousActionVecMockEnv(), DiscountedReturnToGo(0.9))
         env.rollout(3)
 
@@ -569,7 +569,7 @@ def test_env_placement_raises():
 def test_env_placement_append_raises():
     from torchrl.testing.mocking_classes import ContinuousActionVecMockEnv
 
-    with pytest.raises((ValueError, RuntimeError, TypeError, NotImplementedError)):
+    with pytest.raises(ValueError, match="replay-buffer transform"):
         env = TransformedEnv(ContinuousActionVecMockEnv())
         env.append_transform(DiscountedReturnToGo(0.9))
         env.rollout(3)
