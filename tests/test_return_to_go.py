@@ -23,7 +23,7 @@ from torchrl.data import (
 )
 from torchrl.envs import Compose, MultiStepTransform, Transform, TransformedEnv
 
-from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
+from torchrl_lb import LOWER_BOUND_KEY, WRITE_ID_KEY, DiscountedReturnToGo
 
 from rtg_reference import (
     Batch,
@@ -947,6 +947,9 @@ def test_dim_extend_other_than_zero_raises():
 def test_recovers_after_a_failed_write():
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
     rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))
+    # Slot 2 may hold stale memory that looks like the next write id (it did, in a full test run): the
+    # transform must not take it for a successful write.
+    rb.storage._storage[WRITE_ID_KEY][2] = 2
     bad = _td1([1.0], [False], [False])
     bad["observation"] = torch.zeros(1, 3)  # the storage holds [1]-shaped observations: the write fails
     with pytest.raises(Exception):

@@ -262,6 +262,7 @@ class DiscountedReturnToGo(Transform):
         write_id = np.arange(first_id, first_id + num_rows)
 
         # Everything is validated; from here on the batch is accepted and state may change.
+        self._unstamp(buffer, first_address, num_rows, capacity_rows)
         floor_value = math.nan if self.reward_floor is None else self.reward_floor / (1.0 - self.gamma)
         bound, old_id, old_bound, self._pending_keys, self._pending_rewards = resolve_episodes(
             self._pending_keys, self._pending_rewards, np.column_stack((group, write_id)), reward, end_code,
@@ -425,6 +426,17 @@ class DiscountedReturnToGo(Transform):
         """A flat view of one stored entry: a NumPy view on the CPU, else the device tensor."""
         column = buffer._storage._storage.get(key).view(-1)
         return column.numpy() if column.device.type == "cpu" else column
+
+    def _unstamp(self, buffer: ReplayBuffer, first_address: int, num_rows: int, capacity_rows: int) -> None:
+        """Clears the write ids of the slots this batch is about to fill: if the buffer's write then fails,
+        the next check sees it, whatever stale memory those slots hold."""
+        if not buffer._storage.initialized:
+            return
+        ids = self._column(buffer, WRITE_ID_KEY)
+        end = first_address + min(num_rows, capacity_rows)
+        ids[first_address:min(end, capacity_rows)] = -1
+        if end > capacity_rows:
+            ids[: end - capacity_rows] = -1
 
     def _check_last_write(self, buffer: ReplayBuffer) -> None:
         """Fails loudly if the previous batch did not land where this transform predicted."""
