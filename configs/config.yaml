@@ -12,6 +12,9 @@ defaults:
 seed: 0
 total_frames: 20000
 progress_bar: true
+# torch's intra-op threads (null: torch's default, all cores). Use 1 when several runs share the machine
+# (a parallel sweep): two 2-thread runs on 2 cores train about 10x slower than two 1-thread runs.
+num_threads: null
 # Resume the run in this directory from its latest checkpoint (same config).
 resume: null
 

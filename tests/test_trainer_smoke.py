@@ -39,3 +39,32 @@ def test_tensorboard_logger_by_config(tmp_path):
     cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "logger=tensorboard", *SMOKE)
     train(cfg, run_dir=tmp_path)
     assert list(tmp_path.rglob("events.out.tfevents.*"))
+
+
+def test_wandb_logger_by_config_runs_offline(tmp_path, monkeypatch):
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "logger=wandb", *SMOKE)
+    train(cfg, run_dir=tmp_path)
+    (run,) = list((tmp_path / "wandb").glob("offline-run-*"))
+    assert list(run.glob("*.wandb"))  # the run's records, to be synced later
+
+
+def test_mlflow_logger_by_config_tracks_into_the_run_dir(tmp_path):
+    cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "logger=mlflow", *SMOKE)
+    train(cfg, run_dir=tmp_path)
+    import mlflow
+
+    client = mlflow.tracking.MlflowClient(tracking_uri=tmp_path.as_uri())
+    (experiment,) = [e for e in client.search_experiments() if e.name == "torchrl-lb"]
+    (run,) = client.search_runs([experiment.experiment_id])
+    history = client.get_metric_history(run.info.run_id, "eval/return")
+    assert [m.step for m in history] == [400]
+    assert "lower_bound/frac_bound_higher" in run.data.metrics
+
+
+def test_pendulum_lb_dr_bounds_truncated_episodes_with_the_env_reward_floor(tmp_path):
+    """Pendulum never terminates: without its declared reward floor lb-DR would have no bound at all."""
+    cfg = config("algo=ddpg", "env=pendulum", "method=lb_dr", *SMOKE)
+    assert cfg.method.reward_floor == cfg.env.reward_floor < 0
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["lower_bound/frac_bounded"] > 0  # the first 200-step episode was truncated and bounded

@@ -6,6 +6,7 @@ baseline; ``lb_dr`` adds :class:`~torchrl_lb.DiscountedReturnToGo` to the buffer
 """
 from __future__ import annotations
 
+import os
 import random
 import time
 from pathlib import Path
@@ -86,9 +87,23 @@ def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
 
 
 def _logger(cfg: DictConfig, run_dir: Path) -> Logger:
-    return get_logger(
-        cfg.logger.kind, logger_name=str(run_dir), experiment_name=cfg.logger.experiment, **cfg.logger.get("kwargs", {})
-    )
+    kwargs = cfg.logger.get("kwargs")
+    kwargs = OmegaConf.to_container(kwargs, resolve=True) if kwargs is not None else {}
+    if cfg.logger.kind == "mlflow":
+        return _mlflow_logger(cfg.logger, run_dir, kwargs.get("mlflow_kwargs", {}))
+    return get_logger(cfg.logger.kind, logger_name=str(run_dir), experiment_name=cfg.logger.experiment, **kwargs)
+
+
+def _mlflow_logger(logger_cfg: DictConfig, run_dir: Path, mlflow_kwargs: dict) -> Logger:
+    """TorchRL's MLFlowLogger, tracking to ``logger.tracking_uri`` (a server or database), or by default to a
+    file store in the run directory, which MLflow 3 only opens when ``MLFLOW_ALLOW_FILE_STORE`` is set."""
+    from torchrl.record.loggers.mlflow import MLFlowLogger
+
+    uri = logger_cfg.get("tracking_uri")
+    if uri is None:
+        os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
+        uri = run_dir.resolve().as_uri()
+    return MLFlowLogger(exp_name=logger_cfg.experiment, tracking_uri=uri, **mlflow_kwargs)
 
 
 def _eval_policy(eval_cfg: DictConfig, algo: Algorithm, env: EnvBase):
@@ -138,7 +153,7 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report:
 def _run_config(cfg: DictConfig) -> dict:
     """What must match between a run and its resumption (everything but how it is watched or resumed)."""
     config = OmegaConf.to_container(cfg, resolve=True)
-    for key in ("resume", "progress_bar"):
+    for key in ("resume", "progress_bar", "num_threads"):
         config.pop(key, None)
     return config
 
@@ -152,6 +167,8 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     check_config(cfg)
     run_dir = Path(cfg.resume) if cfg.get("resume") else Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    if cfg.get("num_threads"):
+        torch.set_num_threads(int(cfg.num_threads))
     _seed_everything(cfg.seed)
 
     spec_env = env_factory(cfg.env)()
@@ -215,6 +232,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
             _reset_envs(collector, cfg.seed + frames)
             _save(cfg, run_dir, algo, optimizer, rb, counters)
     progress.close()
+    logger.close()  # flushes; finishes a W&B run
     collector.shutdown()
     eval_env.close()
     return metrics
