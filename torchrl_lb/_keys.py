@@ -8,3 +8,9 @@ LOWER_BOUND_KEY = "lower_bound"
 #: A per-transition stamp written by :class:`~torchrl_lb.DiscountedReturnToGo`. It lets the transform
 #: check, before back-filling a bound into storage, that the slot still holds the same transition.
 WRITE_ID_KEY = "_lower_bound_write_id"
+
+#: Which bound a sampled transition carries, for per-kind diagnostics (the paper's Figures 5 and 7):
+#: written at sample time by :class:`~torchrl_lb.data.HindsightReplayBuffer`.
+BOUND_KIND_KEY = "lower_bound_kind"
+BOUND_KIND_NONE, BOUND_KIND_RETURN, BOUND_KIND_GOAL = 0, 1, 2
+BOUND_KIND_NAMES = {BOUND_KIND_RETURN: "return", BOUND_KIND_GOAL: "goal"}

@@ -1,0 +1,267 @@
+"""HindsightReplayBuffer against an independent reference: a simulated goal task whose every row is known.
+
+The simulation writes collector-like ``[num_envs, T]`` batches (trajectory ids, is_init, episodes split across
+batches, terminations and truncations) and keeps every row in a Python list; the checks recompute each
+relabelled row's goal, reward, termination and bound from that list, one row at a time.
+"""
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage
+
+from torchrl_lb import DiscountedReturnToGo
+from torchrl_lb._keys import BOUND_KIND_GOAL, BOUND_KIND_KEY, BOUND_KIND_NONE, BOUND_KIND_RETURN, LOWER_BOUND_KEY
+from torchrl_lb.data import HindsightReplayBuffer, goal_distance_bound
+from torchrl_lb.data.hindsight import OFFSET_KEY
+
+THRESHOLD = 0.5
+GAMMA = 0.9
+
+
+def reward_fn(achieved: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
+    """-1/0 rewards, success within THRESHOLD (as Fetch's compute_reward, vectorised)."""
+    return -((achieved - desired).norm(dim=-1) > THRESHOLD).to(torch.float32)
+
+
+def reference_reward(achieved: list[float], desired: list[float]) -> float:
+    return 0.0 if math.dist(achieved, desired) <= THRESHOLD else -1.0
+
+
+class GoalTaskSimulation:
+    """``num_envs`` random walks on a 2-D integer grid with goals; episodes end on success or at ``limit``."""
+
+    def __init__(self, num_envs: int, limit: int, seed: int) -> None:
+        self.rng = random.Random(seed)
+        self.num_envs, self.limit = num_envs, limit
+        self.rows: list[dict] = []  # every row ever written, by row id
+        self.next_traj = 0
+        self.envs = [self._new_episode() for _ in range(num_envs)]
+
+    def _new_episode(self) -> dict:
+        self.next_traj += 1
+        goal = [float(self.rng.randint(-2, 2)), float(self.rng.randint(-2, 2))]
+        return {"traj": self.next_traj, "pos": [0.0, 0.0], "goal": goal, "step": 0}
+
+    def batch(self, steps: int) -> TensorDict:
+        columns = []
+        for env_index, env in enumerate(self.envs):
+            column = []
+            for _ in range(steps):
+                move = self.rng.choice([(1, 0), (-1, 0), (0, 1), (0, -1)])
+                nxt = [env["pos"][0] + move[0], env["pos"][1] + move[1]]
+                reward = reference_reward(nxt, env["goal"])
+                terminated = reward == 0.0
+                truncated = not terminated and env["step"] + 1 >= self.limit
+                row = {"id": len(self.rows), "traj": env["traj"], "step": env["step"], "pos": list(env["pos"]),
+                       "next_pos": nxt, "goal": list(env["goal"]), "reward": reward, "terminated": terminated,
+                       "truncated": truncated, "is_init": env["step"] == 0}
+                self.rows.append(row)
+                column.append(row)
+                env["pos"], env["step"] = nxt, env["step"] + 1
+                if terminated or truncated:
+                    self.envs[env_index] = env = self._new_episode()
+            columns.append(column)
+        return self._tensordict(columns)
+
+    @staticmethod
+    def _tensordict(columns: list[list[dict]]) -> TensorDict:
+        def field(name, dtype=torch.float32):
+            return torch.tensor([[row[name] for row in column] for column in columns], dtype=dtype)
+
+        pos, nxt, goal = field("pos"), field("next_pos"), field("goal")
+        terminated, truncated = field("terminated", torch.bool)[..., None], field("truncated", torch.bool)[..., None]
+        n, t = len(columns), len(columns[0])
+        return TensorDict({
+            "row_id": field("id", torch.long),
+            "observation": pos, "achieved_goal": pos, "desired_goal": goal, "is_init": field("is_init", torch.bool)[..., None],
+            "collector": {"traj_ids": field("traj", torch.long)},
+            "next": {"observation": nxt, "achieved_goal": nxt, "desired_goal": goal,
+                     "reward": field("reward")[..., None], "terminated": terminated, "truncated": truncated,
+                     "done": terminated | truncated},
+        }, [n, t])
+
+
+def episode_rows(sim: GoalTaskSimulation, row: dict) -> list[dict]:
+    """The reference: the rows of ``row``'s episode, in time order."""
+    return [r for r in sim.rows if r["traj"] == row["traj"]]
+
+
+def reference_return(rows: list[dict], goal: list[float], gamma: float) -> float:
+    """The discounted return of the stored trajectory from rows[0] on under ``goal``, episodic."""
+    total = 0.0
+    for j, r in enumerate(rows):
+        reward = reference_reward(r["next_pos"], goal)
+        total += gamma**j * reward
+        if reward == 0.0:
+            return total
+    raise AssertionError("the relabelled goal is never reached: it must come from the trajectory itself")
+
+
+def make_buffer(capacity: int = 10_000, *, storage=LazyTensorStorage, rtg: bool = False, batch_size: int = 256,
+                **kwargs):
+    rb = HindsightReplayBuffer(reward_fn, GAMMA, storage=storage(capacity), batch_size=batch_size, **kwargs)
+    if rtg:
+        rb.append_transform(DiscountedReturnToGo(GAMMA))
+    return rb
+
+
+def fill(rb, sim, iterations: int, steps: int) -> None:
+    for _ in range(iterations):
+        rb.extend(sim.batch(steps))
+
+
+def stored_ids(rb) -> set[int]:
+    return set(rb[:]["row_id"].tolist())
+
+
+def check_relabelled(sample, sim, rb, *, tight: bool, goal_bound: bool) -> int:
+    """Checks every row of ``sample`` against the reference; returns how many were relabelled."""
+    alive = stored_ids(rb)
+    relabelled = 0
+    for i in range(sample.shape[0]):
+        row = sim.rows[int(sample["row_id"][i])]
+        d = int(sample[OFFSET_KEY][i])
+        if d == 0:  # kept its goal
+            assert sample["desired_goal"][i].tolist() == row["goal"]
+            assert float(sample["next", "reward"][i]) == row["reward"]
+            continue
+        relabelled += 1
+        episode = episode_rows(sim, row)
+        stored_episode = [r for r in episode if r["id"] in alive]
+        step = row["step"]
+        assert 1 <= d <= stored_episode[-1]["step"] - step + 1  # within the episode's stored future
+        source = episode[step + d - 1]
+        assert source["id"] in alive  # never from an overwritten slot
+        goal = source["next_pos"]
+        assert sample["desired_goal"][i].tolist() == goal
+        assert sample["next", "desired_goal"][i].tolist() == goal
+        assert sample["observation"][i].tolist() == row["pos"]  # the state itself is untouched
+        reward = reference_reward(row["next_pos"], goal)
+        assert float(sample["next", "reward"][i]) == reward
+        assert bool(sample["next", "terminated"][i]) == (reward == 0.0)
+        assert bool(sample["next", "done"][i]) == (reward == 0.0 or (row["truncated"] and reward != 0.0))
+        bound = float(sample[LOWER_BOUND_KEY][i])
+        plain = -(1 - GAMMA**d) / (1 - GAMMA)
+        if not goal_bound:
+            assert bound == -math.inf and int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_NONE
+            continue
+        assert int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_GOAL
+        true_return = reference_return(episode[step:step + d], goal, GAMMA)
+        if tight:
+            first = next(k for k in range(1, d + 1)
+                         if reference_reward(episode[step + k - 1]["next_pos"], goal) == 0.0)
+            assert bound == pytest.approx(-(1 - GAMMA**first) / (1 - GAMMA), abs=1e-5)
+            assert bound >= plain - 1e-5  # never below the plain bound
+        else:
+            assert bound == pytest.approx(plain, abs=1e-5)
+        assert bound <= true_return + 1e-5  # a true lower bound of what the stored actions achieve
+    return relabelled
+
+
+@pytest.mark.parametrize("tight", [False, True])
+@pytest.mark.parametrize("num_envs,steps", [(1, 7), (4, 5), (3, 13)])
+def test_relabelling_matches_the_reference(num_envs, steps, tight):
+    torch.manual_seed(0)
+    sim = GoalTaskSimulation(num_envs, limit=12, seed=num_envs * 100 + steps)
+    rb = make_buffer(goal_bound=True, tight=tight, her_ratio=0.5)
+    fill(rb, sim, iterations=12, steps=steps)
+    sample = rb.sample()
+    assert check_relabelled(sample, sim, rb, tight=tight, goal_bound=True) == 128  # her_ratio respected exactly
+
+
+def test_her_without_goal_bound_drops_every_bound_on_relabelled_rows():
+    torch.manual_seed(1)
+    sim = GoalTaskSimulation(3, limit=10, seed=3)
+    rb = make_buffer(her_ratio=0.8, rtg=True)
+    fill(rb, sim, iterations=10, steps=6)
+    sample = rb.sample()
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=False) == round(0.8 * 256)
+
+
+def test_return_bound_survives_only_on_rows_that_keep_their_goal():
+    """lb-DR+GD: original rows keep their stored return-to-go, relabelled ones get the goal bound only."""
+    torch.manual_seed(2)
+    sim = GoalTaskSimulation(4, limit=10, seed=4)
+    rb = make_buffer(her_ratio=0.5, goal_bound=True, rtg=True)
+    fill(rb, sim, iterations=10, steps=6)
+    sample = rb.sample()
+    stored = rb[:]
+    stored_bound = dict(zip(stored["row_id"].tolist(), stored[LOWER_BOUND_KEY].reshape(-1).tolist()))
+    kept = sample[OFFSET_KEY] == 0
+    for i in torch.nonzero(kept).squeeze(-1).tolist():
+        row = sim.rows[int(sample["row_id"][i])]
+        expected = stored_bound[row["id"]]
+        assert float(sample[LOWER_BOUND_KEY][i]) == expected
+        if row["terminated"] or any(r["terminated"] for r in episode_rows(sim, row)):
+            # a terminated episode: the stored bound is its discounted return from this row
+            episode = episode_rows(sim, row)
+            ret = sum(GAMMA**j * r["reward"] for j, r in enumerate(episode[row["step"]:]))
+            assert expected == pytest.approx(ret, abs=1e-5)
+            assert int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_RETURN
+        else:
+            assert expected == -math.inf and int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_NONE
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 128
+
+
+def test_wrap_around_never_relabels_from_overwritten_slots():
+    torch.manual_seed(3)
+    sim = GoalTaskSimulation(3, limit=12, seed=5)
+    rb = make_buffer(capacity=97, goal_bound=True, her_ratio=1.0, batch_size=64)  # wraps many times, mid-episode
+    for _ in range(30):
+        rb.extend(sim.batch(5))
+        if len(rb):
+            assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 64
+    assert rb._storage._is_full
+
+
+def test_rows_wait_for_their_episode_and_end_episodes_writes_the_rest():
+    sim = GoalTaskSimulation(2, limit=50, seed=6)
+    rb = make_buffer(goal_bound=True, her_ratio=1.0)
+    data = sim.batch(3)
+    done = data["next", "done"].squeeze(-1)  # [2 envs, 3 steps]
+    ready = sum(int(row.nonzero()[-1, 0]) + 1 for row in done if row.any())  # up to each env's last end
+    rb.extend(data)
+    assert len(rb) == ready and rb.num_pending == 6 - ready
+    rb.end_episodes()
+    assert rb.num_pending == 0 and len(rb) == 6
+    torch.manual_seed(4)
+    # unfinished episodes relabel up to their latest stored step
+    assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 256
+
+
+def test_0_1_rewards_bound():
+    steps = torch.tensor([1, 2, 5])
+    assert torch.allclose(goal_distance_bound(steps, 0.9, "0/1"), torch.tensor([0.9, 0.81, 0.9**5]))
+    assert torch.allclose(goal_distance_bound(steps, 0.9, "-1/0"), -(1 - torch.tensor([0.9, 0.81, 0.9**5])) / 0.1)
+
+
+def test_memmap_storage_and_dumps_loads_keep_pending_rows(tmp_path):
+    sim = GoalTaskSimulation(2, limit=8, seed=7)
+    rb = make_buffer(storage=LazyMemmapStorage, goal_bound=True)
+    fill(rb, sim, iterations=3, steps=9)
+    pending = rb.num_pending
+    rb.dumps(tmp_path / "rb")
+    restored = make_buffer(storage=LazyMemmapStorage, goal_bound=True)
+    restored.loads(tmp_path / "rb")
+    assert pending and restored.num_pending == pending and len(restored) == len(rb) > 0
+    batch = sim.batch(10)
+    rb.extend(batch.clone())
+    restored.extend(batch.clone())
+    assert torch.equal(rb[:]["row_id"], restored[:]["row_id"])
+
+
+def test_bad_arguments_raise():
+    with pytest.raises(ValueError, match="her_ratio"):
+        HindsightReplayBuffer(reward_fn, GAMMA, her_ratio=1.5, storage=LazyTensorStorage(10))
+    with pytest.raises(ValueError, match="tight"):
+        HindsightReplayBuffer(reward_fn, GAMMA, tight=True, storage=LazyTensorStorage(10))
+    with pytest.raises(ValueError, match="rewards"):
+        HindsightReplayBuffer(reward_fn, GAMMA, rewards="+1", storage=LazyTensorStorage(10))
+    rb = make_buffer()
+    with pytest.raises(KeyError, match="traj_ids"):
+        rb.extend(GoalTaskSimulation(1, 5, 0).batch(3).exclude("collector"))

@@ -1,0 +1,315 @@
+"""Hindsight relabelling that knows how far the relabelled goal is: the goal-distance bound (lb-GD).
+
+If a transition's goal is replaced by the goal achieved ``d`` steps later in the same episode, the stored
+actions reach it within ``d`` steps, so in a deterministic episodic task with -1/0 rewards its value is at least
+``-(1 - gamma^d) / (1 - gamma)`` (paper, Section 3.1.1); with 0/1 rewards at least ``gamma^d``.
+"""
+from __future__ import annotations
+
+from typing import Callable, Literal
+
+import torch
+from tensordict import TensorDictBase, unravel_key
+from tensordict.utils import NestedKey
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.data.replay_buffers.storages import TensorStorage
+from torchrl.data.replay_buffers.writers import RoundRobinWriter
+
+from torchrl_lb._keys import BOUND_KIND_GOAL, BOUND_KIND_KEY, BOUND_KIND_NONE, BOUND_KIND_RETURN, LOWER_BOUND_KEY
+
+__all__ = ["HindsightReplayBuffer", "goal_distance_bound", "OFFSET_KEY"]
+
+#: Per-row bookkeeping written with each transition: its episode, its step and how many of the episode's
+#: transitions (itself included) follow it in storage.
+EPISODE_KEY = ("_hindsight", "episode")
+STEP_KEY = ("_hindsight", "step")
+STEPS_LEFT_KEY = ("_hindsight", "steps_left")
+#: Written at sample time: the offset ``d`` to the relabelled goal, 0 on rows that keep their goal.
+OFFSET_KEY = ("_hindsight", "offset")
+
+RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0") -> torch.Tensor:
+    """The value of reaching a goal within ``steps`` (>= 1) steps: ``-(1 - gamma^d)/(1 - gamma)`` for -1/0
+    rewards, ``gamma^d`` for 0/1 rewards."""
+    discount = torch.pow(torch.as_tensor(gamma, dtype=torch.float32), steps.to(torch.float32))
+    if rewards == "-1/0":
+        return -(1.0 - discount) / (1.0 - gamma)
+    if rewards == "0/1":
+        return discount
+    raise ValueError(f"rewards must be '-1/0' or '0/1', got {rewards!r}.")
+
+
+class HindsightReplayBuffer(TensorDictReplayBuffer):
+    """A replay buffer that relabels a share of each sample with future achieved goals, and bounds them.
+
+    TorchRL's :class:`~torchrl.data.HERReplayBuffer` relabels rewards only: it does not recompute termination,
+    does not expose the offset ``d`` to the new goal, finds episodes by scanning the whole storage after each
+    write and assumes each episode is stored contiguously. This buffer keeps the same arguments and makes that
+    last assumption true: rows are held back until their episode ends and each episode is then written in one
+    piece, in time order (as OpenAI's HER stores whole episodes), with its bookkeeping. Sampling then finds
+    the goal ``d`` steps ahead by slot arithmetic, with no scan.
+
+    At sample time a share ``her_ratio`` of the batch (exactly ``round(her_ratio * B)`` rows) gets the
+    achieved goal of the state ``d`` steps later, ``d`` uniform in ``1..`` the episode's last stored step:
+
+    - its ``goal_key`` (root and ``"next"``) becomes that goal and its reward ``reward_fn(next achieved goal,
+      new goal)``;
+    - with ``episodic=True`` it terminates exactly when the new goal is reached (an original terminal whose
+      new goal is not reached is not terminal);
+    - its bound (``bound_key``) becomes the goal-distance bound when ``goal_bound`` is set (``tight=True``:
+      with the first step ``k <= d`` at which the stored trajectory is within reach of the new goal), else
+      ``-inf``: a stored return-to-go belongs to the original goal and never survives relabelling.
+
+    ``bound_kind_key`` tells the estimator which bound each row carries (none / return / goal), for the
+    paper's per-kind diagnostics.
+
+    Args:
+        reward_fn: ``(achieved_goal, desired_goal) -> reward``, vectorised over leading dims (the env's own
+            ``compute_reward``; see :func:`torchrl_lb.envs.goal_reward_fn`).
+        gamma: the loss's discount (for the goal bound).
+
+    Keyword Args:
+        her_ratio: share of each batch to relabel, in ``[0, 1]``. Defaults to 0.8.
+        goal_bound: write the goal-distance bound on relabelled rows (lb-GD). Defaults to ``False`` (HER).
+        tight: use the first step within reach of the new goal instead of ``d``. Defaults to ``False``.
+        rewards: ``"-1/0"`` (Fetch, Pioneer) or ``"0/1"``: which bound formula, and which reward means success.
+        episodic: recompute termination of relabelled rows. Defaults to ``True``.
+        goal_key, achieved_goal_key: as in ``HERReplayBuffer``. The goal ``d`` steps ahead is read from
+            ``("next", achieved_goal_key)`` of the transition ``d - 1`` steps ahead.
+        traj_key: the collector's trajectory ids, which group rows into episodes (a done row, or a row
+            flagged by ``init_key``, also starts a new one).
+        reward_key, done_key, terminated_key, truncated_key, bound_key, bound_kind_key: the keys used.
+        **kwargs: for :class:`~torchrl.data.TensorDictReplayBuffer` (storage, batch_size, transform, ...).
+            The storage must be a 1-D ``TensorStorage`` with a round-robin writer.
+    """
+
+    def __init__(
+        self,
+        reward_fn: RewardFn,
+        gamma: float,
+        *,
+        her_ratio: float = 0.8,
+        goal_bound: bool = False,
+        tight: bool = False,
+        rewards: Literal["-1/0", "0/1"] = "-1/0",
+        episodic: bool = True,
+        goal_key: NestedKey = "desired_goal",
+        achieved_goal_key: NestedKey = "achieved_goal",
+        traj_key: NestedKey = ("collector", "traj_ids"),
+        init_key: NestedKey | None = "is_init",
+        reward_key: NestedKey = ("next", "reward"),
+        done_key: NestedKey = ("next", "done"),
+        terminated_key: NestedKey = ("next", "terminated"),
+        truncated_key: NestedKey = ("next", "truncated"),
+        bound_key: NestedKey = LOWER_BOUND_KEY,
+        bound_kind_key: NestedKey = BOUND_KIND_KEY,
+        **kwargs,
+    ) -> None:
+        if not 0.0 <= her_ratio <= 1.0:
+            raise ValueError(f"her_ratio must be in [0, 1], got {her_ratio}.")
+        if not 0.0 <= gamma < 1.0:
+            raise ValueError(f"gamma must be in [0, 1), got {gamma}.")
+        if rewards not in ("-1/0", "0/1"):
+            raise ValueError(f"rewards must be '-1/0' or '0/1', got {rewards!r}.")
+        if tight and not goal_bound:
+            raise ValueError("tight=True refines the goal bound: it needs goal_bound=True.")
+        super().__init__(**kwargs)
+        if not isinstance(self._storage, TensorStorage) or self._storage.ndim != 1:
+            raise ValueError("HindsightReplayBuffer needs a 1-D TensorStorage (LazyTensorStorage, LazyMemmapStorage).")
+        if not isinstance(self._writer, RoundRobinWriter):
+            raise ValueError("HindsightReplayBuffer needs a RoundRobinWriter: episodes are found by slot arithmetic.")
+        self.reward_fn = reward_fn
+        self.gamma = float(gamma)
+        self.her_ratio = float(her_ratio)
+        self.goal_bound = goal_bound
+        self.tight = tight
+        self.rewards = rewards
+        self.success_reward = 0.0 if rewards == "-1/0" else 1.0
+        self.episodic = episodic
+        self.goal_key = unravel_key(goal_key)
+        self.achieved_goal_key = unravel_key(achieved_goal_key)
+        self.traj_key = unravel_key(traj_key)
+        self.init_key = None if init_key is None else unravel_key(init_key)
+        self.reward_key = unravel_key(reward_key)
+        self.done_key = unravel_key(done_key)
+        self.terminated_key = unravel_key(terminated_key)
+        self.truncated_key = unravel_key(truncated_key)
+        self.bound_key = unravel_key(bound_key)
+        self.bound_kind_key = unravel_key(bound_kind_key)
+        self._pending: TensorDictBase | None = None  # rows of episodes that have not ended yet
+        self._next_episode = 0
+
+    # ------------------------------------------------------------------ write
+    @property
+    def num_pending(self) -> int:
+        """Rows held back until their episode ends."""
+        return 0 if self._pending is None else self._pending.shape[0]
+
+    def extend(self, data: TensorDictBase, *args, **kwargs) -> torch.Tensor:
+        """Holds ``data`` back until each row's episode ends, then writes whole episodes; returns the indices
+        written now (of this and earlier calls' rows)."""
+        if not isinstance(data, TensorDictBase):
+            raise TypeError(f"HindsightReplayBuffer stores TensorDicts, got {type(data).__name__}.")
+        data = data.reshape(-1)
+        for key in (self.traj_key, self.done_key):
+            if key not in data.keys(True):
+                raise KeyError(f"HindsightReplayBuffer needs {key!r} in every batch (a TorchRL collector writes it).")
+        rows = data if self._pending is None else torch.cat([self._pending, data])
+        # A row is ready once a later (or its own) row of the same trajectory is done.
+        position = torch.arange(rows.shape[0])
+        trajs, traj_of_row = torch.unique(rows[self.traj_key].reshape(-1), return_inverse=True)
+        ended = rows[self.done_key].reshape(-1)
+        last_end = torch.full((trajs.numel(),), -1).scatter_reduce(0, traj_of_row[ended], position[ended], "amax")
+        ready = position <= last_end[traj_of_row]
+        self._pending = rows[~ready] if not bool(ready.all()) else None
+        return self._write_episodes(rows[ready])
+
+    def end_episodes(self) -> torch.Tensor:
+        """Writes every held-back episode as it stands (e.g. before the collector's envs are reset, or to
+        sample them now): relabelling then goes up to each one's latest step."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return torch.zeros(0, dtype=torch.long)
+        return self._write_episodes(pending)
+
+    def _write_episodes(self, rows: TensorDictBase) -> torch.Tensor:
+        if rows.shape[0] == 0:
+            return torch.zeros(0, dtype=torch.long)
+        traj = rows[self.traj_key].reshape(-1)
+        traj, order = torch.sort(traj, stable=True)  # trajectories contiguous, each in arrival (= time) order
+        rows = rows[order]
+        # An episode starts where the trajectory id changes, after a done row, or at an InitTracker reset.
+        first = torch.ones_like(traj, dtype=torch.bool)
+        first[1:] = (traj[1:] != traj[:-1]) | rows[self.done_key].reshape(-1)[:-1]
+        if self.init_key is not None and self.init_key in rows.keys(True):
+            first |= rows[self.init_key].reshape(-1)
+        episode_of_row = torch.cumsum(first, 0) - 1
+        starts = torch.nonzero(first).squeeze(-1)
+        lengths = torch.diff(starts, append=torch.tensor([traj.numel()]))
+        step = torch.arange(traj.numel()) - starts[episode_of_row]
+        rows.set(EPISODE_KEY, self._next_episode + episode_of_row)
+        rows.set(STEP_KEY, step)
+        rows.set(STEPS_LEFT_KEY, lengths[episode_of_row] - step)
+        self._next_episode += int(starts.numel())
+        index = super().extend(rows)
+        self._check_contiguous(index, rows.shape[0])
+        return index
+
+    def _check_contiguous(self, index: torch.Tensor, num_rows: int) -> None:
+        index = torch.as_tensor(index).reshape(-1)
+        capacity = self._storage.max_size
+        if index.numel() != num_rows or (index.numel() > 1 and not bool(((index.diff() % capacity) == 1).all())):
+            raise RuntimeError(
+                "HindsightReplayBuffer wrote an episode to non-consecutive slots (or a transform dropped rows, "
+                "as MultiStepTransform does); relabelling needs each episode in consecutive slots."
+            )
+
+    # ------------------------------------------------------------------ read
+    def sample(self, batch_size: int | None = None, return_info: bool = False, **kwargs):
+        data, info = super().sample(batch_size, return_info=True, **kwargs)
+        index = torch.as_tensor(info["index"]).reshape(-1)
+        self._relabel(data, index)
+        return (data, info) if return_info else data
+
+    def _relabel(self, data: TensorDictBase, index: torch.Tensor) -> None:
+        size = index.numel()
+        kind = torch.where(
+            torch.isfinite(data[self.bound_key].reshape(-1)) if self.bound_key in data.keys(True)
+            else torch.zeros(size, dtype=torch.bool),
+            BOUND_KIND_RETURN, BOUND_KIND_NONE,
+        ).to(torch.int8)
+        num_her = round(self.her_ratio * size)
+        offsets = torch.zeros(size, dtype=torch.long)
+        data.set(OFFSET_KEY, offsets)
+        if num_her == 0:
+            data.set(self.bound_kind_key, kind)
+            return
+        her = torch.randperm(size)[:num_her]
+        steps_left = data[STEPS_LEFT_KEY].reshape(-1)[her]
+        offset = torch.floor(torch.rand(num_her) * steps_left).long() + 1  # d, uniform in 1..steps_left
+        offsets[her] = offset
+        capacity = self._storage.max_size
+        goal_rows = (index[her] + offset - 1) % capacity
+        stored = self._storage._storage
+        expected_step = data[STEP_KEY].reshape(-1)[her] + offset - 1
+        if not (torch.equal(stored[EPISODE_KEY][goal_rows], data[EPISODE_KEY].reshape(-1)[her])
+                and torch.equal(stored[STEP_KEY][goal_rows], expected_step)):
+            raise RuntimeError("Hindsight goal lookup left its episode: the storage was changed outside extend().")
+        next_achieved = stored["next", *_as_tuple(self.achieved_goal_key)]
+        goal = next_achieved[goal_rows]
+        flat = data  # a 1-D sample
+        achieved = flat["next", *_as_tuple(self.achieved_goal_key)][her]
+        reward = self.reward_fn(achieved, goal).reshape(num_her).to(flat[self.reward_key].dtype)
+        for key in (self.goal_key, ("next", *_as_tuple(self.goal_key))):
+            values = flat[key].clone()
+            values[her] = goal.to(values.dtype)
+            flat.set(key, values)
+        _set_rows(flat, self.reward_key, her, reward)
+        if self.episodic:
+            reached = reward == self.success_reward
+            truncated = flat[self.truncated_key].reshape(-1)[her] & ~reached if self.truncated_key in flat.keys(True) \
+                else torch.zeros_like(reached)
+            _set_rows(flat, self.terminated_key, her, reached)
+            if self.truncated_key in flat.keys(True):
+                _set_rows(flat, self.truncated_key, her, truncated)
+            _set_rows(flat, self.done_key, her, reached | truncated)
+        if self.goal_bound:
+            steps = self._first_reach(stored, next_achieved, index[her], offset, goal) if self.tight else offset
+            bound = goal_distance_bound(steps, self.gamma, self.rewards)
+            kind[her] = BOUND_KIND_GOAL
+        else:
+            bound = torch.full((num_her,), -torch.inf)
+            kind[her] = BOUND_KIND_NONE
+        if self.bound_key not in flat.keys(True):
+            flat.set(self.bound_key, torch.full((size,), -torch.inf))
+        _set_rows(flat, self.bound_key, her, bound)
+        flat.set(self.bound_kind_key, kind)
+
+    def _first_reach(self, stored, next_achieved, rows: torch.Tensor, offset: torch.Tensor, goal: torch.Tensor):
+        """The first ``k`` in ``1..d`` at which the stored trajectory's achieved goal already earns the success
+        reward for ``goal`` (``k = d`` at the latest: that is where the goal comes from)."""
+        width = int(offset.max())
+        ahead = torch.arange(width)
+        slots = (rows[:, None] + ahead) % self._storage.max_size
+        achieved = next_achieved[slots]  # [n, width, goal_dim]
+        reached = self.reward_fn(achieved, goal[:, None].expand_as(achieved)).reshape(slots.shape)
+        reached = (reached == self.success_reward) & (ahead < offset[:, None])
+        reached[torch.arange(rows.numel()), offset - 1] = True
+        return reached.to(torch.int8).argmax(dim=1) + 1  # argmax returns the first maximum
+
+    # ------------------------------------------------------------------ state
+    def dumps(self, path) -> None:
+        super().dumps(path)
+        from pathlib import Path
+
+        state = {"next_episode": self._next_episode,
+                 "pending": None if self._pending is None else self._pending.to_dict()}
+        torch.save(state, Path(path) / "hindsight.pt")
+
+    def loads(self, path) -> None:
+        super().loads(path)
+        from pathlib import Path
+
+        from tensordict import TensorDict
+
+        state = torch.load(Path(path) / "hindsight.pt", weights_only=True)
+        self._next_episode = int(state["next_episode"])
+        pending = state["pending"]
+        self._pending = None if pending is None else TensorDict(pending).auto_batch_size_(batch_dims=1)
+
+    def empty(self, *args, **kwargs) -> None:
+        super().empty(*args, **kwargs)
+        self._pending = None
+
+
+def _as_tuple(key: NestedKey) -> tuple:
+    return key if isinstance(key, tuple) else (key,)
+
+
+def _set_rows(flat: TensorDictBase, key: NestedKey, rows: torch.Tensor, values: torch.Tensor) -> None:
+    """Writes ``values`` into ``flat[key]`` at ``rows``, keeping the stored shape and dtype."""
+    current = flat[key].clone()
+    current.reshape(current.shape[0], -1)[rows] = values.reshape(rows.numel(), -1).to(current.dtype)
+    flat.set(key, current)
