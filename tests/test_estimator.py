@@ -105,3 +105,21 @@ def test_missing_bound_key_warns_once():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         estimate(est, batch([1.0], [False]), [2.0])
+
+
+def test_per_kind_diagnostics_split_frac_bound_higher():
+    from torchrl_lb._keys import BOUND_KIND_GOAL, BOUND_KIND_NONE, BOUND_KIND_RETURN
+
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    # targets r + 0.5 * 2 = 1 + 1 = 2 everywhere; bounds 5 (return), 3 (goal), 1 (goal, lower), -inf (none)
+    td = TensorDict({
+        "lower_bound": torch.tensor([[5.0], [3.0], [1.0], [-float("inf")]]),
+        "lower_bound_kind": torch.tensor([BOUND_KIND_RETURN, BOUND_KIND_GOAL, BOUND_KIND_GOAL, BOUND_KIND_NONE],
+                                         dtype=torch.int8),
+        "next": {"reward": torch.ones(4, 1), "done": torch.zeros(4, 1, dtype=torch.bool),
+                 "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4])
+    out = est.value_estimate(td, next_value=torch.full((4, 1), 2.0)).squeeze(-1)
+    assert out.tolist() == [5.0, 3.0, 2.0, 2.0]
+    assert float(est.diagnostics["frac_bound_higher"]) == 0.5
+    assert float(est.diagnostics["frac_return_bound_higher"]) == 0.25
+    assert float(est.diagnostics["frac_goal_bound_higher"]) == 0.25

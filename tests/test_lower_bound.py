@@ -66,3 +66,22 @@ def test_bound_key_follows_the_buffer_and_mismatch_raises():
     assert loss.value_estimator.tensor_keys.lower_bound == "f"
     with pytest.raises(ValueError, match="never see a bound"):
         lower_bound(loss, rb, bound_key="lower_bound")
+
+
+def test_hindsight_buffer_discount_and_key_are_checked():
+    from torchrl.data import LazyTensorStorage
+
+    from torchrl_lb.data import HindsightReplayBuffer
+
+    def reward_fn(achieved, desired):
+        return -((achieved - desired).norm(dim=-1) > 0.05).float()
+
+    rb = HindsightReplayBuffer(reward_fn, 0.98, goal_bound=True, storage=LazyTensorStorage(10))
+    loss = make_dqn()
+    loss.make_value_estimator(gamma=0.9)
+    with pytest.raises(ValueError, match="gamma=0.98"):
+        lower_bound(loss, rb)
+    loss.make_value_estimator(gamma=0.98)
+    with pytest.raises(ValueError, match="bound_key"):
+        lower_bound(loss, rb, bound_key="other")
+    assert lower_bound(loss, rb).value_estimator.tensor_keys.lower_bound == "lower_bound"

@@ -8,7 +8,7 @@ import torch
 from tensordict import NestedKey, TensorDictBase
 from torchrl.objectives.value import TD0Estimator
 
-from torchrl_lb._keys import LOWER_BOUND_KEY
+from torchrl_lb._keys import BOUND_KIND_KEY, BOUND_KIND_NAMES, LOWER_BOUND_KEY
 
 __all__ = ["LowerBoundedTDEstimator"]
 
@@ -26,7 +26,10 @@ class LowerBoundedTDEstimator(TD0Estimator):
     Each call records diagnostics in :attr:`diagnostics` (detached 0-dim tensors, no device sync):
     ``frac_bound_higher`` (share of the batch where ``f > y``: the paper's "fraction of experience with a
     higher value target"), ``frac_bounded`` (share with a finite bound), ``mean_bound`` (over bounded
-    transitions), ``mean_target_before`` and ``mean_target_after``.
+    transitions), ``mean_target_before`` and ``mean_target_after``. When the batch says which bound each row
+    carries (``lower_bound_kind``, written by :class:`~torchrl_lb.data.HindsightReplayBuffer`), also
+    ``frac_return_bound_higher`` and ``frac_goal_bound_higher``: the share of the batch where that kind of
+    bound exceeds the target (the paper's Figures 5 and 7).
 
     Keyword Args:
         gamma (float): the discount.
@@ -51,6 +54,7 @@ class LowerBoundedTDEstimator(TD0Estimator):
         """Adds ``lower_bound``: where the bound ``f`` is read. Defaults to :data:`torchrl_lb.LOWER_BOUND_KEY`."""
 
         lower_bound: NestedKey = LOWER_BOUND_KEY
+        lower_bound_kind: NestedKey = BOUND_KIND_KEY
 
     # ``ValueEstimatorBase.set_keys`` accepts only names in ``_AcceptedKeys.__dict__``, which holds a
     # dataclass's own fields, not inherited ones: mirror the inherited defaults there.
@@ -99,6 +103,12 @@ class LowerBoundedTDEstimator(TD0Estimator):
             # lerp is exact at both ends: (y, y, a) -> y and (y, m, 1) -> m.
             bounded_target = torch.lerp(target, bounded_target, self.alpha)
         self.diagnostics = self._diagnose(bound.detach(), target.detach(), bounded_target.detach())
+        kind = tensordict.get(self.tensor_keys.lower_bound_kind, None)
+        if kind is not None:
+            higher = bound.detach() > target.detach()
+            kind = kind.view_as(target)
+            for code, name in BOUND_KIND_NAMES.items():
+                self.diagnostics[f"frac_{name}_bound_higher"] = (higher & (kind == code)).float().mean()
         return bounded_target
 
     @staticmethod

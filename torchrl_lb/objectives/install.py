@@ -42,7 +42,8 @@ def lower_bound(
     Args:
         loss: a ``DQNLoss``, ``DDPGLoss``, ``TD3Loss``, ``SACLoss`` or ``DiscreteSACLoss`` using TD(0) targets.
         bounds: the replay buffer (or its transform) that writes the bounds. Every transform in it that has a
-            discount (``DiscountedReturnToGo``, ``MultiStepTransform``) must use the loss's, and the bound key
+            discount (``DiscountedReturnToGo``, ``MultiStepTransform``), and the buffer itself if it makes bounds
+            (``HindsightReplayBuffer``), must use the loss's, and the bound key
             must be the one its bound-making transforms write; a mismatch raises, since it would bound a
             different objective or nothing at all.
 
@@ -119,6 +120,8 @@ def _transforms_of(bounds: Any) -> Iterator[Transform]:
     if bounds is None:
         return
     if isinstance(bounds, ReplayBuffer):
+        if hasattr(bounds, "gamma") and hasattr(bounds, "bound_key"):
+            yield bounds  # a buffer that makes bounds itself (HindsightReplayBuffer)
         bounds = getattr(bounds, "_transform", None) or bounds._init_transform
     if isinstance(bounds, Compose):
         for child in bounds.transforms:
