@@ -47,14 +47,22 @@ def test_impossible_combinations_fail_before_training(overrides, message, tmp_pa
     assert not (tmp_path / "logs").exists()
 
 
-def test_goal_methods_need_goal_envs(monkeypatch):
-    from torchrl_lb.trainer import loop
+@pytest.mark.parametrize("method", ["her", "lb_gd", "lb_dr_gd"])
+def test_goal_methods_need_goal_envs(method, tmp_path):
+    cfg = config("algo=ddpg", "env=pendulum", f"method={method}", *SMOKE)
+    with pytest.raises(ValueError, match="needs a goal-conditioned env"):
+        train(cfg, run_dir=tmp_path)
+    assert not (tmp_path / "logs").exists()
 
-    monkeypatch.setitem(loop.METHODS, "lb_gd", True)
-    cfg = config(*SMOKE)
-    cfg.method.name = "lb_gd"
-    with pytest.raises(ValueError, match="goal-conditioned"):
-        check_config(cfg)
+
+def test_fetch_bundles_compose():
+    cfg = config("experiment=fetch_ddpg_paper", "env=fetch_slide", "method=lb_dr_gd", "method.tight=true")
+    assert (cfg.env.name, cfg.algo.batch_size, cfg.algo.updates_per_batch, cfg.algo.target_update_every) == (
+        "FetchSlide-v4", 5000, 40, 40)
+    assert (cfg.algo.gamma, cfg.algo.random_eps, cfg.algo.action_l2, cfg.algo.obs_norm) == (0.98, 0.3, 0.05, True)
+    assert cfg.collector.num_workers * cfg.collector.num_envs * 50 == cfg.algo.frames_per_batch  # 38 envs x 50
+    cpu = config("experiment=fetch_ddpg_cpu", "env=fetch_pick_and_place")
+    assert (cpu.algo.batch_size, cpu.algo.gamma, cpu.algo.random_eps, cpu.method.name) == (256, 0.98, 0.3, "her")
 
 
 def test_unknown_config_attribute_is_an_error():

@@ -76,3 +76,25 @@ def test_resume_refuses_a_corrupt_checkpoint(tmp_path):
 def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="No checkpoint"):
         train(config(*RUN, f"resume={tmp_path}"))
+
+
+def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_path):
+    """Resuming a HER + lb-DR+GD run (held-back episodes, running observation statistics) from its first
+    checkpoint logs what the uninterrupted run logged."""
+    import shutil
+
+    run = ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single", *SMOKE[1:],
+           "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    reference = tmp_path / "reference"
+    train(config(*run), run_dir=reference)
+    resumed = tmp_path / "resumed"
+    shutil.copytree(reference, resumed)
+    for later in sorted((resumed / "checkpoints").glob("frames_*"))[1:]:
+        shutil.rmtree(later)
+    train(config(*run, f"resume={resumed}"))
+    expected, got = _metrics(reference), _metrics(resumed)
+    assert "train/loss_action_l2.csv" in expected and "lower_bound/frac_goal_bound_higher.csv" in expected
+    for name, values in expected.items():
+        after = {step: value for step, value in values.items() if step > 500}
+        assert after, name
+        assert {step: got[name].get(step) for step in after} == after, name

@@ -11,3 +11,6 @@ updates_per_batch: 25
 tau: 0.05
 alpha_init: 1.0
 fixed_alpha: false
+obs_norm: false
+obs_norm_clip: 5.0
+target_update_every: 1

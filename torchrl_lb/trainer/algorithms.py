@@ -37,8 +37,9 @@ from torchrl.objectives import (
 from torchrl.objectives.utils import TargetNetUpdater
 
 from torchrl_lb.trainer.envs import is_discrete
+from torchrl_lb.trainer.normalization import ConcatInputs, RunningNorm
 
-__all__ = ["Algorithm", "ALGORITHMS", "build_algorithm"]
+__all__ = ["Algorithm", "ALGORITHMS", "build_algorithm", "input_keys"]
 
 
 @dataclass
@@ -50,6 +51,20 @@ class Algorithm:
     exploration_policy: TensorDictModule  # acts while collecting
     target_updater: TargetNetUpdater
     anneal: Callable[[int], None]  # advances exploration schedules by a number of frames
+    normalizer: RunningNorm | None = None  # observation statistics, updated from every collected batch
+    action_l2: float = 0.0  # weight of the actor's action penalty (HER's DDPG: 0.05)
+
+    def observe(self, data: TensorDictBase) -> None:
+        """Sees every collected batch (before it is stored): updates the observation statistics."""
+        if self.normalizer is not None:
+            self.normalizer.update(data)
+
+    def extra_loss(self, batch: TensorDictBase) -> torch.Tensor | None:
+        """``action_l2 * mean(a^2)`` of the actor's actions on the batch, or None."""
+        if not self.action_l2:
+            return None
+        actions = self.policy(batch.select(*self.policy.in_keys).clone())["action"]
+        return self.action_l2 * actions.square().mean()
 
     @torch.no_grad()
     def q_value(self, batch: TensorDictBase) -> torch.Tensor:
@@ -70,19 +85,34 @@ def _mlp(inputs: int, outputs: int, cfg: DictConfig) -> nn.Module:
     return MLP(in_features=inputs, out_features=outputs, num_cells=list(cfg.hidden), activation_class=nn.ReLU)
 
 
-class _Critic(nn.Module):
+def input_keys(env: EnvBase) -> list[str]:
+    """What the networks see: the observation, and the desired goal on goal tasks."""
+    keys = ["observation"]
+    if "desired_goal" in env.observation_spec.keys():
+        keys.append("desired_goal")
+    return keys
+
+
+class _Inputs:
+    """The network inputs of one env: keys, total size and the (optional, shared) normaliser."""
+
+    def __init__(self, cfg: DictConfig, env: EnvBase) -> None:
+        self.keys = input_keys(env)
+        sizes = {key: env.observation_spec[key].shape[-1] for key in self.keys}
+        self.size = sum(sizes.values())
+        self.norm = RunningNorm(sizes, clip=cfg.get("obs_norm_clip", 5.0)) if cfg.get("obs_norm", False) else None
+
+    def net(self, outputs: int, cfg: DictConfig, extra: int = 0) -> ConcatInputs:
+        return ConcatInputs(_mlp(self.size + extra, outputs, cfg), self.keys, self.norm)
+
+
+def _critic(inputs: _Inputs, act_dim: int, cfg: DictConfig) -> ValueOperator:
     """Q(s, a) for continuous actions."""
-
-    def __init__(self, obs_dim: int, act_dim: int, cfg: DictConfig) -> None:
-        super().__init__()
-        self.net = _mlp(obs_dim + act_dim, 1, cfg)
-
-    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([observation, action], -1))
+    return ValueOperator(inputs.net(1, cfg, extra=act_dim), in_keys=[*inputs.keys, "action"])
 
 
-def _sizes(env: EnvBase) -> tuple[int, int]:
-    return env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+def _action_dim(env: EnvBase) -> int:
+    return env.action_spec.shape[-1]
 
 
 def _no_anneal(frames: int) -> None:
@@ -90,8 +120,8 @@ def _no_anneal(frames: int) -> None:
 
 
 def _dqn(cfg: DictConfig, env: EnvBase) -> Algorithm:
-    obs_dim, num_actions = _sizes(env)
-    actor = QValueActor(_mlp(obs_dim, num_actions, cfg), in_keys=["observation"], spec=env.action_spec)
+    inputs, num_actions = _Inputs(cfg, env), _action_dim(env)
+    actor = QValueActor(inputs.net(num_actions, cfg), in_keys=inputs.keys, spec=env.action_spec)
     greedy = EGreedyModule(
         env.action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end, annealing_num_steps=cfg.eps_anneal_frames
     )
@@ -103,80 +133,88 @@ def _dqn(cfg: DictConfig, env: EnvBase) -> Algorithm:
         exploration_policy=TensorDictSequential(actor, greedy),
         target_updater=HardUpdate(loss, value_network_update_interval=cfg.target_update_interval),
         anneal=greedy.step,
+        normalizer=inputs.norm,
     )
 
 
-def _deterministic_actor(cfg: DictConfig, env: EnvBase) -> TensorDictSequential:
-    obs_dim, act_dim = _sizes(env)
-    spec = env.action_spec
+def _deterministic_actor(inputs: _Inputs, cfg: DictConfig, env: EnvBase) -> TensorDictSequential:
     return TensorDictSequential(
-        TensorDictModule(_mlp(obs_dim, act_dim, cfg), ["observation"], ["param"]),
-        TanhModule(in_keys=["param"], out_keys=["action"], spec=spec),
+        TensorDictModule(inputs.net(_action_dim(env), cfg), inputs.keys, ["param"]),
+        TanhModule(in_keys=["param"], out_keys=["action"], spec=env.action_spec),
     )
 
 
-def _gaussian_exploration(cfg: DictConfig, env: EnvBase, actor: TensorDictModule):
+def _exploration(cfg: DictConfig, env: EnvBase, actor: TensorDictModule):
+    """Gaussian action noise (annealed), then with probability ``random_eps`` a uniform random action (HER's
+    DDPG: 0.2 and 0.3)."""
     noise = AdditiveGaussianModule(
         env.action_spec, sigma_init=cfg.sigma_init, sigma_end=cfg.sigma_end, annealing_num_steps=cfg.sigma_anneal_frames
     )
-    return TensorDictSequential(actor, noise), noise.step
+    modules = [actor, noise]
+    if cfg.get("random_eps", 0.0):
+        modules.append(EGreedyModule(env.action_spec, eps_init=cfg.random_eps, eps_end=cfg.random_eps))
+    return TensorDictSequential(*modules), noise.step
+
+
+def _soft_update(cfg: DictConfig, loss: LossModule) -> SoftUpdate:
+    return SoftUpdate(loss, tau=cfg.tau)
+
+
+def _deterministic_algorithm(cfg: DictConfig, env: EnvBase, loss: LossModule, actor, inputs: _Inputs) -> Algorithm:
+    loss.make_value_estimator(gamma=cfg.gamma)
+    exploration, anneal = _exploration(cfg, env, actor)
+    return Algorithm(loss, actor, exploration, _soft_update(cfg, loss), anneal, normalizer=inputs.norm,
+                     action_l2=cfg.get("action_l2", 0.0))
 
 
 def _ddpg(cfg: DictConfig, env: EnvBase) -> Algorithm:
-    obs_dim, act_dim = _sizes(env)
-    actor = _deterministic_actor(cfg, env)
-    critic = ValueOperator(_Critic(obs_dim, act_dim, cfg), in_keys=["observation", "action"])
-    loss = DDPGLoss(actor, critic, delay_actor=True, delay_value=True)
-    loss.make_value_estimator(gamma=cfg.gamma)
-    exploration, anneal = _gaussian_exploration(cfg, env, actor)
-    return Algorithm(loss, actor, exploration, SoftUpdate(loss, tau=cfg.tau), anneal)
+    inputs = _Inputs(cfg, env)
+    actor = _deterministic_actor(inputs, cfg, env)
+    loss = DDPGLoss(actor, _critic(inputs, _action_dim(env), cfg), delay_actor=True, delay_value=True)
+    return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
 def _td3(cfg: DictConfig, env: EnvBase) -> Algorithm:
-    obs_dim, act_dim = _sizes(env)
-    actor = _deterministic_actor(cfg, env)
-    critic = ValueOperator(_Critic(obs_dim, act_dim, cfg), in_keys=["observation", "action"])
+    inputs = _Inputs(cfg, env)
+    actor = _deterministic_actor(inputs, cfg, env)
     loss = TD3Loss(
-        actor, critic, action_spec=env.action_spec, num_qvalue_nets=2,
+        actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
         policy_noise=cfg.policy_noise, noise_clip=cfg.noise_clip,
     )
-    loss.make_value_estimator(gamma=cfg.gamma)
-    exploration, anneal = _gaussian_exploration(cfg, env, actor)
-    return Algorithm(loss, actor, exploration, SoftUpdate(loss, tau=cfg.tau), anneal)
+    return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
 def _sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
-    obs_dim, act_dim = _sizes(env)
+    inputs, act_dim = _Inputs(cfg, env), _action_dim(env)
     module = TensorDictModule(
-        nn.Sequential(_mlp(obs_dim, 2 * act_dim, cfg), NormalParamExtractor()), ["observation"], ["loc", "scale"]
+        nn.Sequential(inputs.net(2 * act_dim, cfg), NormalParamExtractor()), inputs.keys, ["loc", "scale"]
     )
     actor = ProbabilisticActor(
         module, in_keys=["loc", "scale"], spec=env.action_spec, distribution_class=TanhNormal,
         distribution_kwargs={"low": env.action_spec.space.low, "high": env.action_spec.space.high},
         return_log_prob=False,
     )
-    critic = ValueOperator(_Critic(obs_dim, act_dim, cfg), in_keys=["observation", "action"])
     loss = SACLoss(
-        actor, critic, action_spec=env.action_spec, num_qvalue_nets=2, alpha_init=cfg.alpha_init,
-        fixed_alpha=cfg.fixed_alpha,
+        actor, _critic(inputs, act_dim, cfg), action_spec=env.action_spec, num_qvalue_nets=2,
+        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
     )
     loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, actor, SoftUpdate(loss, tau=cfg.tau), _no_anneal)
+    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm)
 
 
 def _discrete_sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
-    obs_dim, num_actions = _sizes(env)
+    inputs, num_actions = _Inputs(cfg, env), _action_dim(env)
     actor = ProbabilisticActor(
-        TensorDictModule(_mlp(obs_dim, num_actions, cfg), ["observation"], ["logits"]), in_keys=["logits"],
+        TensorDictModule(inputs.net(num_actions, cfg), inputs.keys, ["logits"]), in_keys=["logits"],
         spec=env.action_spec, distribution_class=OneHotCategorical, return_log_prob=False,
     )
-    critic = ValueOperator(_mlp(obs_dim, num_actions, cfg), in_keys=["observation"], out_keys=["action_value"])
+    critic = ValueOperator(inputs.net(num_actions, cfg), in_keys=inputs.keys, out_keys=["action_value"])
     loss = DiscreteSACLoss(
         actor, critic, action_space=env.action_spec, num_actions=num_actions, num_qvalue_nets=2,
         target_entropy_weight=cfg.target_entropy_weight,
     )
     loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, actor, SoftUpdate(loss, tau=cfg.tau), _no_anneal)
+    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm)
 
 
 #: name -> (builder, whether it needs discrete actions)

@@ -1,8 +1,13 @@
-"""Environment factory: gymnasium tasks through TorchRL's GymEnv, with the transforms the trainer relies on."""
+"""Environment factory: gymnasium tasks through TorchRL's GymWrapper, with the transforms the trainer relies on."""
 from __future__ import annotations
 
+import importlib
 from functools import partial
 from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+import torch
 
 from omegaconf import DictConfig
 from torchrl.data import Bounded, Categorical, OneHot
@@ -10,7 +15,7 @@ from torchrl.envs import (
     Compose,
     DoubleToFloat,
     EnvBase,
-    GymEnv,
+    GymWrapper,
     InitTracker,
     RewardSum,
     SerialEnv,
@@ -19,12 +24,25 @@ from torchrl.envs import (
 )
 from torchrl.envs.libs.gym import default_info_dict_reader
 
-__all__ = ["env_factory", "is_discrete"]
+from torchrl_lb.envs import EpisodicGoalWrapper
+
+__all__ = ["env_factory", "goal_reward_fn", "is_discrete"]
 
 
-def _make_one(name: str, max_episode_steps: int | None, info_keys: tuple[str, ...] = ()) -> EnvBase:
+def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, episodic: bool) -> gym.Env:
+    """The gymnasium env, after importing the package that registers it, made episodic if asked."""
+    if gym_module:
+        gym.register_envs(importlib.import_module(gym_module))
     kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
-    env = GymEnv(name, device="cpu", **kwargs)
+    env = gym.make(name, **kwargs)
+    return EpisodicGoalWrapper(env) if episodic else env
+
+
+def _make_one(
+    name: str, max_episode_steps: int | None, info_keys: tuple[str, ...] = (), gym_module: str | None = None,
+    episodic: bool = False,
+) -> EnvBase:
+    env = GymWrapper(_gym_make(name, max_episode_steps, gym_module, episodic), device="cpu")
     if info_keys:  # e.g. ("is_success",): written to the "next" entries, where evaluation reads success
         env.set_info_dict_reader(default_info_dict_reader(list(info_keys)))
     return TransformedEnv(
@@ -38,10 +56,30 @@ def _make_one(name: str, max_episode_steps: int | None, info_keys: tuple[str, ..
 def env_factory(env_cfg: DictConfig, num_envs: int = 1) -> Callable[[], EnvBase]:
     """A picklable callable building the task, batched over ``num_envs`` in one process if more than one.
 
-    ``env_cfg.info_keys`` names entries of the gym ``info`` dict to expose (``is_success`` for goal tasks).
+    ``env_cfg.info_keys`` names entries of the gym ``info`` dict to expose (``is_success`` for goal tasks);
+    ``env_cfg.gym_module`` is imported first to register the env (``gymnasium_robotics``); a goal env with
+    ``episodic: true`` terminates at success (:class:`~torchrl_lb.envs.EpisodicGoalWrapper`).
     """
-    make = partial(_make_one, env_cfg.name, env_cfg.get("max_episode_steps"), tuple(env_cfg.get("info_keys") or ()))
+    make = partial(
+        _make_one, env_cfg.name, env_cfg.get("max_episode_steps"), tuple(env_cfg.get("info_keys") or ()),
+        env_cfg.get("gym_module"), bool(env_cfg.get("goal_env", False) and env_cfg.get("episodic", False)),
+    )
     return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
+
+
+def goal_reward_fn(env_cfg: DictConfig) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
+    """The goal env's own vectorised ``compute_reward(achieved, desired, info)``, on tensors."""
+    unwrapped = _gym_make(env_cfg.name, None, env_cfg.get("gym_module"), False).unwrapped
+    if not hasattr(unwrapped, "compute_reward"):
+        raise ValueError(f"{env_cfg.name} has no compute_reward: it is not a goal env.")
+    return partial(_tensor_reward, unwrapped.compute_reward)
+
+
+def _tensor_reward(compute_reward, achieved: torch.Tensor, desired: torch.Tensor) -> torch.Tensor:
+    shape = achieved.shape[:-1]
+    flat_achieved = achieved.reshape(-1, achieved.shape[-1]).numpy()
+    reward = compute_reward(flat_achieved, desired.reshape(-1, desired.shape[-1]).numpy(), None)
+    return torch.as_tensor(np.asarray(reward), dtype=torch.float32).reshape(shape)
 
 
 def is_discrete(env: EnvBase) -> bool:

@@ -23,14 +23,19 @@ from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound
+from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.trainer.algorithms import Algorithm, build_algorithm
 from torchrl_lb.trainer.checkpoint import latest_checkpoint, load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from torchrl_lb.trainer.envs import env_factory
+from torchrl_lb.trainer.envs import env_factory, goal_reward_fn
 
 __all__ = ["train", "check_config"]
 
-#: Methods at this stage, and whether they need a goal-conditioned env.
-METHODS = {"none": False, "lb_dr": False}
+#: Methods: whether each needs a goal-conditioned env (hindsight relabelling).
+METHODS = {"none": False, "lb_dr": False, "her": True, "lb_gd": True, "lb_dr_gd": True}
+#: Methods that bound the target (the loss gets a LowerBoundedTDEstimator).
+BOUNDED = {"lb_dr", "lb_gd", "lb_dr_gd"}
+#: Methods that store the return-to-go bound.
+RETURN_BOUND = {"lb_dr", "lb_dr_gd"}
 
 
 def check_config(cfg: DictConfig) -> None:
@@ -39,7 +44,7 @@ def check_config(cfg: DictConfig) -> None:
         raise ValueError(f"Unknown method {cfg.method.name!r}; known: {sorted(METHODS)}.")
     if METHODS[cfg.method.name] and not cfg.env.get("goal_env", False):
         raise ValueError(f"method={cfg.method.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
-    if cfg.method.name != "none" and not 0.0 <= cfg.method.alpha <= 1.0:
+    if cfg.method.name in BOUNDED and not 0.0 <= cfg.method.alpha <= 1.0:
         raise ValueError(f"method.alpha must be in [0, 1], got {cfg.method.alpha}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
@@ -80,8 +85,17 @@ def _reset_envs(collector, seed: int) -> None:
 
 
 def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.algo.buffer_size), batch_size=cfg.algo.batch_size)
-    if cfg.method.name == "lb_dr":
+    """The buffer: with hindsight relabelling for the goal methods, with the return-to-go bound for lb-DR."""
+    kwargs = dict(storage=LazyTensorStorage(cfg.algo.buffer_size), batch_size=cfg.algo.batch_size)
+    if METHODS[cfg.method.name]:
+        rb = HindsightReplayBuffer(
+            goal_reward_fn(cfg.env), cfg.algo.gamma, her_ratio=cfg.method.her_ratio,
+            goal_bound=cfg.method.name in ("lb_gd", "lb_dr_gd"), tight=cfg.method.get("tight", False),
+            episodic=cfg.env.get("episodic", True), **kwargs,
+        )
+    else:
+        rb = TensorDictReplayBuffer(**kwargs)
+    if cfg.method.name in RETURN_BOUND:
         rb.append_transform(DiscountedReturnToGo(cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor")))
     return rb
 
@@ -132,15 +146,20 @@ def evaluate(policy, env: EnvBase, episodes: int, max_steps: int) -> dict[str, f
     return metrics
 
 
-def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report: bool) -> dict[str, float]:
-    """One gradient step; with ``report``, also the metrics of this update (done once per iteration, since
-    only the last update's are logged and the learned-Q readout costs a forward pass)."""
+def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report: bool, update_target: bool):
+    """One gradient step (and a target update if ``update_target``); with ``report``, also the metrics of this
+    update (done once per iteration, since only the last update's are logged and the learned-Q readout costs a
+    forward pass)."""
     losses = algo.loss(batch)
+    extra = algo.extra_loss(batch)
+    if extra is not None:
+        losses["loss_action_l2"] = extra
     total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     optimizer.step()
-    algo.target_updater.step()
+    if update_target:
+        algo.target_updater.step()
     if not report:
         return {}
     metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
@@ -175,7 +194,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()
     rb = _replay_buffer(cfg)
-    if cfg.method.name == "lb_dr":
+    if cfg.method.name in BOUNDED:
         lower_bound(algo.loss, rb, alpha=cfg.method.alpha)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
@@ -199,7 +218,9 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         total=cfg.total_frames, initial=counters["frames"], disable=not cfg.progress_bar,
         desc=f"{cfg.algo.name}/{cfg.method.name}",
     )
+    target_every = cfg.algo.get("target_update_every", 1)
     for data in collector:
+        algo.observe(data)
         rb.extend(data.reshape(-1))
         frames = counters["frames"] = counters["frames"] + data.numel()
         algo.anneal(data.numel())
@@ -210,8 +231,9 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         if frames >= cfg.algo.init_random_frames:
             for update in range(cfg.algo.updates_per_batch):
                 last = update == cfg.algo.updates_per_batch - 1
-                metrics.update(_update(algo, optimizer, rb.sample(), report=last))
                 counters["updates"] += 1
+                metrics.update(_update(algo, optimizer, rb.sample(), report=last,
+                                       update_target=counters["updates"] % target_every == 0))
             collector.update_policy_weights_()
         elapsed = time.perf_counter() - start
         metrics["perf/frames_per_s"] = (frames - start_frames) / elapsed
@@ -227,8 +249,10 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
         if frames >= counters["next_checkpoint"] and frames < cfg.total_frames:
             counters["next_checkpoint"] += cfg.checkpoint.every_frames
+            if isinstance(rb, HindsightReplayBuffer):
+                rb.end_episodes()  # the reset below cuts every episode: store the held-back rows now
             if bounds is not None:
-                bounds.end_episodes()  # the reset below cuts every episode
+                bounds.end_episodes()
             _reset_envs(collector, cfg.seed + frames)
             _save(cfg, run_dir, algo, optimizer, rb, counters)
     progress.close()
@@ -246,6 +270,7 @@ def _save(cfg, run_dir: Path, algo: Algorithm, optimizer, rb, counters: dict) ->
         "exploration": algo.exploration_policy.state_dict(),
         "target_updater": {"counter": getattr(algo.target_updater, "counter", 0)},
         "optimizer": optimizer.state_dict(),
+        "normalizer": algo.normalizer.state_dict() if algo.normalizer is not None else {},
         "rng": rng_state(),
     }
     save_checkpoint(run_dir, counters["frames"], state, rb)
@@ -265,4 +290,6 @@ def _restore(cfg, run_dir: Path, algo: Algorithm, optimizer, rb) -> dict:
     if hasattr(algo.target_updater, "counter"):
         algo.target_updater.counter = state["target_updater"]["counter"]
     optimizer.load_state_dict(state["optimizer"])
+    if algo.normalizer is not None:
+        algo.normalizer.load_state_dict(state["normalizer"])
     return state

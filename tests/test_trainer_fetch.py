@@ -1,0 +1,26 @@
+"""The Fetch pipeline end to end on FetchReach for a few hundred frames, with every method."""
+import pytest
+from trainer_configs import SMOKE, config
+
+from torchrl_lb.trainer import train
+
+
+@pytest.mark.parametrize("method", ["none", "her", "lb_dr", "lb_gd", "lb_dr_gd"])
+def test_fetch_reach_smoke_run(method, tmp_path):
+    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_reach", f"method={method}", "collector=single", *SMOKE,
+                 "algo.updates_per_batch=3", "algo.target_update_every=2")
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] == 400 and 0.0 <= metrics["eval/success_rate"] <= 1.0
+    assert metrics["train/loss_action_l2"] > 0
+    assert ("lower_bound/frac_goal_bound_higher" in metrics) == (method in ("lb_gd", "lb_dr_gd"))
+    if method == "lb_dr":
+        assert "lower_bound/frac_bound_higher" in metrics
+    if method in ("lb_gd", "lb_dr_gd"):
+        assert metrics["lower_bound/frac_bounded"] > 0  # relabelled rows always carry the goal bound
+
+
+def test_fetch_with_worker_processes_and_tight_bound(tmp_path):
+    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "method.tight=true", *SMOKE)
+    assert cfg.collector.kind == "multi_sync"
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] == 400 and "lower_bound/frac_return_bound_higher" in metrics
