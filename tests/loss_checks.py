@@ -9,6 +9,7 @@ import torch
 from loss_factories import GAMMA, LOSS_FACTORIES, make_batch
 
 from torchrl_lb import LOWER_BOUND_KEY, LowerBoundedTDEstimator, lower_bound
+from torchrl_lb._keys import BOUND_KIND_KEY
 
 BATCH = 16
 
@@ -64,6 +65,7 @@ def check_keys_and_gamma_kept(name: str) -> None:
     assert math.isclose(float(loss.value_estimator.gamma), GAMMA, rel_tol=1e-6)
     kept = dict(vars(loss.value_estimator.tensor_keys))
     assert kept.pop("lower_bound") == LOWER_BOUND_KEY
+    assert kept.pop("lower_bound_kind") == BOUND_KIND_KEY
     assert kept == dict(vars(stock.value_estimator.tensor_keys))
 
 
