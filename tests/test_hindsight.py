@@ -260,8 +260,21 @@ def test_bad_arguments_raise():
         HindsightReplayBuffer(reward_fn, GAMMA, her_ratio=1.5, storage=LazyTensorStorage(10))
     with pytest.raises(ValueError, match="tight"):
         HindsightReplayBuffer(reward_fn, GAMMA, tight=True, storage=LazyTensorStorage(10))
+    with pytest.raises(ValueError, match="episodic"):
+        HindsightReplayBuffer(reward_fn, GAMMA, goal_bound=True, episodic=False, storage=LazyTensorStorage(10))
     with pytest.raises(ValueError, match="rewards"):
         HindsightReplayBuffer(reward_fn, GAMMA, rewards="+1", storage=LazyTensorStorage(10))
     rb = make_buffer()
     with pytest.raises(KeyError, match="traj_ids"):
         rb.extend(GoalTaskSimulation(1, 5, 0).batch(3).exclude("collector"))
+
+
+def test_non_episodic_relabelling_keeps_stored_termination():
+    torch.manual_seed(5)
+    sim = GoalTaskSimulation(2, limit=8, seed=8)
+    rb = make_buffer(her_ratio=1.0, episodic=False)
+    fill(rb, sim, iterations=6, steps=8)
+    sample = rb.sample()
+    for i in range(sample.shape[0]):
+        row = sim.rows[int(sample["row_id"][i])]
+        assert bool(sample["next", "terminated"][i]) == row["terminated"]

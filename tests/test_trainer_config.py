@@ -38,6 +38,7 @@ def test_typos_fail_with_hydra_errors():
         (["algo=sac", "env=cartpole"], "needs continuous actions"),
         (["method=lb_dr", "method.alpha=1.5"], "alpha"),
         (["eval.policy=greedyish"], "eval.policy"),
+        (["experiment=fetch_ddpg_cpu", "env=fetch_reach", "env.episodic=false", "method=lb_gd"], "episodic"),
     ],
 )
 def test_impossible_combinations_fail_before_training(overrides, message, tmp_path):

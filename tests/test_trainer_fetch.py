@@ -24,3 +24,21 @@ def test_fetch_with_worker_processes_and_tight_bound(tmp_path):
     assert cfg.collector.kind == "multi_sync"
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 400 and "lower_bound/frac_return_bound_higher" in metrics
+
+
+def test_action_penalty_reaches_the_losss_actor_parameters():
+    import torch
+
+    from torchrl_lb.trainer.algorithms import build_algorithm
+    from torchrl_lb.trainer.envs import env_factory
+
+    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_reach")
+    env = env_factory(cfg.env)()
+    algo = build_algorithm(cfg.algo, env)
+    batch = env.rollout(5)
+    penalty = algo.extra_loss(batch)
+    actions = algo.policy(batch.select("observation", "desired_goal").clone())["action"]
+    assert torch.allclose(penalty, 0.05 * actions.square().mean())
+    penalty.backward()
+    weights = [v for k, v in algo.loss.actor_network_params.flatten_keys().items() if k.endswith("weight")]
+    assert weights and all(w.grad is not None and w.grad.abs().sum() > 0 for w in weights)

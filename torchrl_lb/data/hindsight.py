@@ -115,6 +115,11 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             raise ValueError(f"rewards must be '-1/0' or '0/1', got {rewards!r}.")
         if tight and not goal_bound:
             raise ValueError("tight=True refines the goal bound: it needs goal_bound=True.")
+        if goal_bound and not episodic:
+            raise ValueError(
+                "The goal-distance bound assumes an episodic task (the value is 0 once the goal is reached); "
+                "without termination at success, what follows the goal can cost more. Use episodic=True."
+            )
         super().__init__(**kwargs)
         if not isinstance(self._storage, TensorStorage) or self._storage.ndim != 1:
             raise ValueError("HindsightReplayBuffer needs a 1-D TensorStorage (LazyTensorStorage, LazyMemmapStorage).")

@@ -44,6 +44,9 @@ def check_config(cfg: DictConfig) -> None:
         raise ValueError(f"Unknown method {cfg.method.name!r}; known: {sorted(METHODS)}.")
     if METHODS[cfg.method.name] and not cfg.env.get("goal_env", False):
         raise ValueError(f"method={cfg.method.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
+    if cfg.method.name in ("lb_gd", "lb_dr_gd") and not cfg.env.get("episodic", False):
+        raise ValueError(f"method={cfg.method.name} needs an episodic goal env (env.episodic=true): the goal bound "
+                         "assumes the episode ends when the goal is reached.")
     if cfg.method.name in BOUNDED and not 0.0 <= cfg.method.alpha <= 1.0:
         raise ValueError(f"method.alpha must be in [0, 1], got {cfg.method.alpha}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
