@@ -18,6 +18,10 @@ num_threads: null
 # Resume the run in this directory from its latest checkpoint (same config).
 resume: null
 
+buffer:
+  storage: tensor  # tensor (in memory) or memmap (files under scratch_dir: Atari's 1M frames live on disk)
+  scratch_dir: null  # memmap only; null: a temporary directory
+
 checkpoint:
   # Every checkpoint also reseeds and resets the envs (cutting their episodes), so that a resumed run
   # continues exactly like an uninterrupted one. 0 disables checkpoints.

@@ -10,3 +10,6 @@ init_random_frames: 1000
 updates_per_batch: 25
 tau: 0.05
 target_entropy_weight: 0.2
+target_entropy_spread: null  # e.g. 0.1: target entropy of 0.9 on one action, 0.1 spread over the others (paper)
+target_update_every: 1  # soft target update every this many gradient updates
+cnn_hidden: 512  # width of the Nature-DQN torso's last layer, on pixel envs

@@ -13,3 +13,4 @@ target_update_interval: 250  # updates between hard target copies
 eps_init: 1.0
 eps_end: 0.05
 eps_anneal_frames: 10000
+cnn_hidden: 512  # width of the Nature-DQN torso's last layer, on pixel envs

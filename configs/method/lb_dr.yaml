@@ -5,3 +5,5 @@ alpha: 1.0
 # null bounds terminated episodes only, as the paper does. Env configs whose episodes never terminate (e.g.
 # pendulum) declare their floor as env.reward_floor, which is used here unless overridden.
 reward_floor: ${oc.select:env.reward_floor,null}
+# lb-DR refuses stochastic envs (sticky actions) at alpha = 1: set true to accept the over-estimation.
+allow_stochastic: false

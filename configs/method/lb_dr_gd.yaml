@@ -5,3 +5,4 @@ her_ratio: 0.8
 alpha: 1.0
 tight: false
 reward_floor: null
+allow_stochastic: false

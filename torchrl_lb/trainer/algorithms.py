@@ -4,6 +4,7 @@ Every builder returns an :class:`Algorithm`; the training loop treats them all a
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -37,7 +38,7 @@ from torchrl.objectives import (
 from torchrl.objectives.utils import TargetNetUpdater
 
 from torchrl_lb.trainer.envs import is_discrete
-from torchrl_lb.trainer.normalization import ConcatInputs, RunningNorm
+from torchrl_lb.trainer.normalization import ConcatInputs, NatureCNN, RunningNorm
 
 __all__ = ["Algorithm", "ALGORITHMS", "build_algorithm", "input_keys"]
 
@@ -86,7 +87,9 @@ def _mlp(inputs: int, outputs: int, cfg: DictConfig) -> nn.Module:
 
 
 def input_keys(env: EnvBase) -> list[str]:
-    """What the networks see: the observation, and the desired goal on goal tasks."""
+    """What the networks see: stacked frames, or the observation (and the desired goal on goal tasks)."""
+    if "pixels" in env.observation_spec.keys():
+        return ["pixels"]
     keys = ["observation"]
     if "desired_goal" in env.observation_spec.keys():
         keys.append("desired_goal")
@@ -98,11 +101,17 @@ class _Inputs:
 
     def __init__(self, cfg: DictConfig, env: EnvBase) -> None:
         self.keys = input_keys(env)
+        self.shape = env.observation_spec[self.keys[0]].shape
         sizes = {key: env.observation_spec[key].shape[-1] for key in self.keys}
         self.size = sum(sizes.values())
         self.norm = RunningNorm(sizes, clip=cfg.get("obs_norm_clip", 5.0)) if cfg.get("obs_norm", False) else None
 
-    def net(self, outputs: int, cfg: DictConfig, extra: int = 0) -> ConcatInputs:
+    def net(self, outputs: int, cfg: DictConfig, extra: int = 0) -> nn.Module:
+        if self.keys == ["pixels"]:
+            if extra:
+                raise ValueError("Pixel observations are supported with discrete actions (dqn, discrete_sac) only.")
+            frames, size = self.shape[-3], self.shape[-1]
+            return NatureCNN(frames, size, outputs, hidden=cfg.get("cnn_hidden", 512))
         return ConcatInputs(_mlp(self.size + extra, outputs, cfg), self.keys, self.norm)
 
 
@@ -202,6 +211,20 @@ def _sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
     return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm)
 
 
+def spread_entropy(num_actions: int, spread: float) -> float:
+    """Entropy of putting ``1 - spread`` on one action and ``spread`` evenly on the others (the paper's target
+    entropy for discrete SAC on Atari: spread 0.1)."""
+    if num_actions < 2:
+        raise ValueError("A target entropy needs at least two actions.")
+    rest = spread / (num_actions - 1)
+    return -((1 - spread) * math.log(1 - spread) + spread * math.log(rest))
+
+
+def _target_entropy(cfg: DictConfig, num_actions: int) -> str | float:
+    spread = cfg.get("target_entropy_spread")
+    return "auto" if spread is None else spread_entropy(num_actions, spread)
+
+
 def _discrete_sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
     inputs, num_actions = _Inputs(cfg, env), _action_dim(env)
     actor = ProbabilisticActor(
@@ -211,7 +234,7 @@ def _discrete_sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
     critic = ValueOperator(inputs.net(num_actions, cfg), in_keys=inputs.keys, out_keys=["action_value"])
     loss = DiscreteSACLoss(
         actor, critic, action_space=env.action_spec, num_actions=num_actions, num_qvalue_nets=2,
-        target_entropy_weight=cfg.target_entropy_weight,
+        target_entropy_weight=cfg.target_entropy_weight, target_entropy=_target_entropy(cfg, num_actions),
     )
     loss.make_value_estimator(gamma=cfg.gamma)
     return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm)

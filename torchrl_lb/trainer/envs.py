@@ -25,6 +25,7 @@ from torchrl.envs import (
 from torchrl.envs.libs.gym import default_info_dict_reader
 
 from torchrl_lb.envs import EpisodicGoalWrapper
+from torchrl_lb.envs.atari import make_atari_env
 
 __all__ = ["env_factory", "goal_reward_fn", "is_discrete"]
 
@@ -53,13 +54,22 @@ def _make_one(
     )
 
 
-def env_factory(env_cfg: DictConfig, num_envs: int = 1) -> Callable[[], EnvBase]:
+def env_factory(env_cfg: DictConfig, num_envs: int = 1, *, evaluation: bool = False) -> Callable[[], EnvBase]:
     """A picklable callable building the task, batched over ``num_envs`` in one process if more than one.
 
     ``env_cfg.info_keys`` names entries of the gym ``info`` dict to expose (``is_success`` for goal tasks);
     ``env_cfg.gym_module`` is imported first to register the env (``gymnasium_robotics``); a goal env with
-    ``episodic: true`` terminates at success (:class:`~torchrl_lb.envs.EpisodicGoalWrapper`).
+    ``episodic: true`` terminates at success (:class:`~torchrl_lb.envs.EpisodicGoalWrapper`). ``kind: atari``
+    builds :func:`~torchrl_lb.envs.atari.make_atari_env` (rewards clipped by ``clip_rewards``, except with
+    ``evaluation``, which scores the game).
     """
+    if env_cfg.get("kind") == "atari":  # evaluation scores the game: no reward clipping
+        make = partial(
+            make_atari_env, env_cfg.name, frame_skip=env_cfg.frame_skip,
+            clip_rewards=env_cfg.clip_rewards and not evaluation,
+            repeat_action_probability=env_cfg.get("repeat_action_probability"),
+        )
+        return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
     make = partial(
         _make_one, env_cfg.name, env_cfg.get("max_episode_steps"), tuple(env_cfg.get("info_keys") or ()),
         env_cfg.get("gym_module"), bool(env_cfg.get("goal_env", False) and env_cfg.get("episodic", False)),

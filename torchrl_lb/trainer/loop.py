@@ -16,7 +16,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector, MultiSyncCollector
-from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule
 from torchrl.record.loggers import Logger, get_logger
@@ -24,6 +24,8 @@ from tqdm import tqdm
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound
 from torchrl_lb.data import HindsightReplayBuffer
+from torchrl_lb.envs import atari
+from torchrl_lb.transforms.frames import StoreNextFrameOnly
 from torchrl_lb.trainer.algorithms import Algorithm, build_algorithm
 from torchrl_lb.trainer.checkpoint import latest_checkpoint, load_checkpoint, rng_state, save_checkpoint, set_rng_state
 from torchrl_lb.trainer.envs import env_factory, goal_reward_fn
@@ -47,10 +49,35 @@ def check_config(cfg: DictConfig) -> None:
     if cfg.method.name in ("lb_gd", "lb_dr_gd") and not cfg.env.get("episodic", False):
         raise ValueError(f"method={cfg.method.name} needs an episodic goal env (env.episodic=true): the goal bound "
                          "assumes the episode ends when the goal is reached.")
+    _check_deterministic(cfg)
     if cfg.method.name in BOUNDED and not 0.0 <= cfg.method.alpha <= 1.0:
         raise ValueError(f"method.alpha must be in [0, 1], got {cfg.method.alpha}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
+
+
+def _check_deterministic(cfg: DictConfig) -> None:
+    """Empirical returns lower-bound the optimal value only in deterministic envs: refuse lb-DR on a stochastic
+    one (sticky actions, or ``env.stochastic``) unless ``alpha < 1`` or ``method.allow_stochastic``."""
+    if cfg.method.name not in RETURN_BOUND or cfg.method.alpha < 1.0 or cfg.method.get("allow_stochastic", False):
+        return
+    reason = "env.stochastic is set" if cfg.env.get("stochastic", False) else None
+    if cfg.env.get("kind") == "atari":
+        sticky = atari.repeat_action_probability(cfg.env.name, **_sticky_kwargs(cfg.env))
+        if sticky > 0:
+            reason = f"{cfg.env.name} repeats the previous action with probability {sticky} (sticky actions)"
+    if reason:
+        raise ValueError(
+            f"method={cfg.method.name} bounds the target with the return actually experienced, which lower-bounds "
+            f"the value only in a deterministic env, but {reason}: a lucky return would over-estimate the value "
+            "(paper, Appendix A.6). Use a deterministic env (e.g. <Game>NoFrameskip-v4, "
+            "env.repeat_action_probability=0), method.alpha < 1, or method.allow_stochastic=true to accept the bias."
+        )
+
+
+def _sticky_kwargs(env_cfg: DictConfig) -> dict:
+    value = env_cfg.get("repeat_action_probability")
+    return {} if value is None else {"repeat_action_probability": value}
 
 
 def _seed_everything(seed: int) -> None:
@@ -89,7 +116,7 @@ def _reset_envs(collector, seed: int) -> None:
 
 def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
     """The buffer: with hindsight relabelling for the goal methods, with the return-to-go bound for lb-DR."""
-    kwargs = dict(storage=LazyTensorStorage(cfg.algo.buffer_size), batch_size=cfg.algo.batch_size)
+    kwargs = dict(storage=_storage(cfg), batch_size=cfg.algo.batch_size)
     if METHODS[cfg.method.name]:
         rb = HindsightReplayBuffer(
             goal_reward_fn(cfg.env), cfg.algo.gamma, her_ratio=cfg.method.her_ratio,
@@ -98,9 +125,29 @@ def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
         )
     else:
         rb = TensorDictReplayBuffer(**kwargs)
+    if cfg.env.get("kind") == "atari":
+        rb.append_transform(StoreNextFrameOnly())  # each stacked observation stored once
     if cfg.method.name in RETURN_BOUND:
-        rb.append_transform(DiscountedReturnToGo(cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor")))
+        terminated = cfg.env.get("terminated_key") or "terminated"  # Atari: a life loss ends the return
+        rb.append_transform(DiscountedReturnToGo(
+            cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
+        ))
     return rb
+
+
+def _storage(cfg: DictConfig):
+    if cfg.buffer.storage == "tensor":
+        return LazyTensorStorage(cfg.algo.buffer_size)
+    if cfg.buffer.storage == "memmap":
+        return LazyMemmapStorage(cfg.algo.buffer_size, scratch_dir=cfg.buffer.scratch_dir)
+    raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {cfg.buffer.storage!r}.")
+
+
+def _use_end_of_life(algo: Algorithm, env_cfg: DictConfig) -> None:
+    """Trains with ``env.terminated_key`` (Atari: end-of-life) as the termination of the TD target."""
+    key = env_cfg.get("terminated_key")
+    if key:
+        algo.loss.set_keys(done=key, terminated=key)
 
 
 def _logger(cfg: DictConfig, run_dir: Path) -> Logger:
@@ -196,6 +243,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     spec_env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()
+    _use_end_of_life(algo, cfg.env)
     rb = _replay_buffer(cfg)
     if cfg.method.name in BOUNDED:
         lower_bound(algo.loss, rb, alpha=cfg.method.alpha)
@@ -207,7 +255,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
     else:
         counters = dict(restored["counters"])
-    eval_env = env_factory(cfg.env)()
+    eval_env = env_factory(cfg.env, evaluation=True)()
     eval_policy = _eval_policy(cfg.eval, algo, eval_env)
     collector = _collector(cfg, algo, counters["frames"])
     logger = _logger(cfg, run_dir)

@@ -66,3 +66,24 @@ class ConcatInputs(nn.Module):
         if norm is not None:
             observed = [norm.normalize(key, value) for key, value in zip(self.keys, observed)]
         return self.net(torch.cat([*observed, *inputs[len(self.keys):]], -1))
+
+
+class NatureCNN(nn.Module):
+    """The Nature-DQN torso on stacked uint8 frames scaled to [-1, 1]: 32x8s4, 64x4s2, 64x3s1, fc 512."""
+
+    def __init__(self, frames: int, size: int, outputs: int, hidden: int = 512) -> None:
+        super().__init__()
+        self.conv = nn.Sequential(
+            nn.Conv2d(frames, 32, 8, stride=4), nn.ReLU(),
+            nn.Conv2d(32, 64, 4, stride=2), nn.ReLU(),
+            nn.Conv2d(64, 64, 3, stride=1), nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = self.conv(torch.zeros(1, frames, size, size)).shape[-1]
+        self.head = nn.Sequential(nn.Linear(flat, hidden), nn.ReLU(), nn.Linear(hidden, outputs))
+
+    def forward(self, pixels: torch.Tensor) -> torch.Tensor:
+        batch = pixels.shape[:-3]
+        x = pixels.reshape(-1, *pixels.shape[-3:]).to(torch.float32) / 127.5 - 1.0
+        return self.head(self.conv(x)).reshape(*batch, -1)
