@@ -53,7 +53,8 @@ def main() -> None:
           f"{(total + 4 * 84 * 84 - 84 * 84) * 1e6 / 2**30:.1f} GiB)")
     common = ["experiment=atari_sac_cpu", "env=atari_breakout", "collector=single", "collector.num_envs=2",
               f"total_frames={args.frames}", f"eval.every_frames={10 * args.frames}", "checkpoint.every_frames=0",
-              "progress_bar=false", "algo.init_random_frames=320", "env.clip_rewards=false", *args.overrides]
+              "progress_bar=false", "algo.init_random_frames=320", "env.clip_rewards=false", "eval.episodes=1",
+              "eval.max_steps=100", *args.overrides]
     rates: dict[str, list[float]] = {"none": [], "lb_dr": []}
     for rep in range(args.repeats):
         for method in (["none", "lb_dr"] if rep % 2 == 0 else ["lb_dr", "none"]):

@@ -69,12 +69,14 @@ def test_success_rate_reaches_torchrl_evaluation():
 def test_relabelling_real_fetch_data_with_its_compute_reward():
     env = env_factory(REACH)()
     env.set_seed(0)
-    data = env.rollout(120, break_when_any_done=False)  # random actions: 2 truncated episodes + a partial one
+    torch.manual_seed(0)  # the random actions
+    data = env.rollout(120, break_when_any_done=False)  # random actions: a few episodes, the last one unfinished
     data["collector", "traj_ids"] = torch.cumsum(data["is_init"].squeeze(-1).long(), 0)
     rb = HindsightReplayBuffer(goal_reward_fn(REACH), 0.98, her_ratio=1.0, goal_bound=True,
                                storage=LazyTensorStorage(1000), batch_size=200)
     rb.extend(data)
-    assert len(rb) == 100 and rb.num_pending == 20
+    last_end = int(data["next", "done"].squeeze(-1).nonzero()[-1, 0])
+    assert last_end < 119 and len(rb) == last_end + 1 and rb.num_pending == 119 - last_end
     torch.manual_seed(0)
     sample = rb.sample()
     distance = np.linalg.norm(sample["next", "achieved_goal"].numpy() - sample["desired_goal"].numpy(), axis=-1)

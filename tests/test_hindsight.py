@@ -278,3 +278,80 @@ def test_non_episodic_relabelling_keeps_stored_termination():
     for i in range(sample.shape[0]):
         row = sim.rows[int(sample["row_id"][i])]
         assert bool(sample["next", "terminated"][i]) == row["terminated"]
+
+
+def test_add_is_held_back_like_extend_and_slots_cannot_be_overwritten():
+    torch.manual_seed(6)
+    sim = GoalTaskSimulation(1, limit=6, seed=9)
+    rb = make_buffer(goal_bound=True, her_ratio=1.0, batch_size=32)
+    for _ in range(40):
+        rb.add(sim.batch(1)[0, 0])
+    assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 32
+    with pytest.raises(RuntimeError, match="cannot be overwritten"):
+        rb[0] = rb[1]
+
+
+def test_sample_time_transforms_see_the_relabelled_goal():
+    from torchrl.envs import CatTensors
+
+    torch.manual_seed(7)
+    sim = GoalTaskSimulation(2, limit=8, seed=10)
+    rb = make_buffer(goal_bound=True, her_ratio=1.0, batch_size=64)
+    rb.append_transform(CatTensors(["observation", "desired_goal"], "observation_and_goal", del_keys=False))
+    fill(rb, sim, iterations=6, steps=8)
+    sample = rb.sample()
+    assert torch.equal(sample["observation_and_goal"][:, :2], sample["desired_goal"])  # CatTensors sorts its keys
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 64
+
+
+def test_prefetching_sampler_thread_never_sees_a_half_written_buffer():
+    torch.manual_seed(8)
+    sim = GoalTaskSimulation(3, limit=6, seed=11)
+    rb = HindsightReplayBuffer(reward_fn, GAMMA, her_ratio=1.0, goal_bound=True, storage=LazyTensorStorage(60),
+                               batch_size=32, prefetch=3)
+    fill(rb, sim, iterations=3, steps=6)
+    for _ in range(20):  # wraps the 60-slot ring several times while batches are being prefetched
+        rb.extend(sim.batch(6))
+        rb.sample()
+
+
+def test_trajectories_cut_by_a_collector_reset_are_written_not_held_forever():
+    sim = GoalTaskSimulation(2, limit=50, seed=12)
+    rb = make_buffer(goal_bound=True)
+    rb.extend(sim.batch(4))
+    assert rb.num_pending == 8
+    sim.envs = [sim._new_episode() for _ in range(2)]  # what collector.reset() does: new trajectories
+    rb.extend(sim.batch(4))
+    assert len(rb) == 8 and rb.num_pending == 8  # the cut ones written as they stood
+    torch.manual_seed(9)
+    assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == round(0.8 * 256)
+
+
+def test_a_reused_trajectory_id_after_a_reset_starts_a_new_episode():
+    sim = GoalTaskSimulation(1, limit=50, seed=13)
+    first = sim.batch(5)
+    sim.envs = [sim._new_episode()]
+    second = sim.batch(5)
+    second["collector", "traj_ids"] = first["collector", "traj_ids"].clone()  # a resume that reuses ids
+    rb = make_buffer(goal_bound=True, her_ratio=1.0, batch_size=64)
+    rb.extend(first)
+    rb.extend(second)
+    rb.end_episodes()
+    stored = rb[:]
+    assert stored[("_hindsight", "step")].tolist() == [0, 1, 2, 3, 4, 0, 1, 2, 3, 4]
+    torch.manual_seed(10)
+    assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 64
+
+
+def test_state_dict_round_trip_keeps_pending_rows_and_episode_count():
+    sim = GoalTaskSimulation(2, limit=8, seed=14)
+    rb = make_buffer(goal_bound=True)
+    fill(rb, sim, iterations=3, steps=5)
+    restored = make_buffer(goal_bound=True)
+    restored.load_state_dict(rb.state_dict())
+    assert restored.num_pending == rb.num_pending > 0 and restored._next_episode == rb._next_episode
+    batch = sim.batch(9)
+    rb.extend(batch.clone())
+    restored.extend(batch.clone())
+    assert torch.equal(rb[:]["row_id"], restored[:]["row_id"])
+    assert torch.equal(rb[:][("_hindsight", "episode")], restored[:][("_hindsight", "episode")])

@@ -31,3 +31,29 @@ def test_state_round_trip_and_the_normaliser_is_not_a_parameter():
     assert not list(net.buffers())
     x = torch.tensor([[2.0, 4.0]])
     assert torch.allclose(net(x, torch.ones(1, 1)), net.net(torch.tensor([[0.0, 0.0, 1.0]])))
+
+
+def test_worker_processes_see_every_statistics_update():
+    """MultiSyncCollector workers act with the current statistics, not those of when they were started."""
+    from torchrl.collectors import MultiSyncCollector
+    from torchrl.envs import ExplorationType, set_exploration_type
+    from trainer_configs import config
+
+    from torchrl_lb.trainer.algorithms import build_algorithm
+    from torchrl_lb.trainer.envs import env_factory
+
+    torch.manual_seed(0)
+    cfg = config("env=fetch_reach", "algo=ddpg", "method=her", "algo.obs_norm=true")
+    make = env_factory(cfg.env)
+    algo = build_algorithm(cfg.algo, make())
+    collector = MultiSyncCollector([make, make], algo.policy, frames_per_batch=20, total_frames=80, device="cpu")
+    try:
+        for i, data in enumerate(collector):
+            with set_exploration_type(ExplorationType.DETERMINISTIC):
+                local = algo.policy(data.select("observation", "desired_goal").clone())["action"]
+            assert torch.allclose(local, data["action"], atol=1e-5), f"batch {i}"
+            shifted = {key: torch.randn(100, size) * 3 + 7 for key, size in (("observation", 10), ("desired_goal", 3))}
+            algo.normalizer.update(TensorDict(shifted, [100]))  # large shifts: the actions change a lot
+            collector.update_policy_weights_()
+    finally:
+        collector.shutdown()

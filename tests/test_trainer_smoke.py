@@ -35,6 +35,32 @@ def test_epsilon_evaluation_policy(algo, tmp_path):
     assert "eval/return" in train(cfg, run_dir=tmp_path)
 
 
+@pytest.mark.parametrize("algo", ["dqn", "discrete_sac", "sac"])
+def test_epsilon_policy_acts_randomly_in_evaluation_only_that_often(algo):
+    """Under evaluation's deterministic mode the actor's action is kept with probability 1 - epsilon."""
+    import torch
+    from torchrl.envs import ExplorationType, set_exploration_type
+
+    from torchrl_lb.trainer.algorithms import build_algorithm
+    from torchrl_lb.trainer.envs import env_factory
+    from torchrl_lb.trainer.loop import _eval_policy
+
+    cfg = config(f"algo={algo}", f"env={ENV_OF[algo]}", "eval.policy=epsilon", "eval.epsilon=0.3")
+    env = env_factory(cfg.env)()
+    algo_ = build_algorithm(cfg.algo, env)
+    torch.manual_seed(0)
+    states = env.reset().expand(2000).clone()
+    states["observation"] = states["observation"] + 0.1 * torch.randn_like(states["observation"])
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        greedy = algo_.policy(states.clone())["action"]
+        taken = _eval_policy(cfg.eval, algo_, env)(states.clone())["action"]
+        again = algo_.policy(states.clone())["action"]
+    assert torch.equal(greedy, again)  # the actor itself is deterministic here
+    changed = (taken != greedy).flatten(1).any(-1).float().mean()
+    random_share = 0.3 * (1 - 1 / env.action_spec.shape[-1]) if algo != "sac" else 0.3  # a random pick may agree
+    assert abs(float(changed) - random_share) < 0.05
+
+
 def test_tensorboard_logger_by_config(tmp_path):
     cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "logger=tensorboard", *SMOKE)
     train(cfg, run_dir=tmp_path)

@@ -6,10 +6,11 @@ actions reach it within ``d`` steps, so in a deterministic episodic task with -1
 """
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Callable, Literal
 
 import torch
-from tensordict import TensorDictBase, unravel_key
+from tensordict import TensorDict, TensorDictBase, unravel_key
 from tensordict.utils import NestedKey
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.data.replay_buffers.storages import TensorStorage
@@ -152,9 +153,14 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         """Rows held back until their episode ends."""
         return 0 if self._pending is None else self._pending.shape[0]
 
-    def extend(self, data: TensorDictBase, *args, **kwargs) -> torch.Tensor:
-        """Holds ``data`` back until each row's episode ends, then writes whole episodes; returns the indices
-        written now (of this and earlier calls' rows)."""
+    def extend(self, data: TensorDictBase, *, update_priority: bool | None = None) -> torch.Tensor:
+        """Holds ``data`` back until each row's episode ends, then writes whole episodes; returns the storage
+        indices written by this call (rows of this and of earlier calls, in the order written).
+
+        An episode ends at a done row. A trajectory is also closed, and written as it stands, when a later row
+        of it is flagged ``init_key`` (a reset without a done) or when it is missing from ``data``: TorchRL
+        collectors yield every env in every batch, so its env was reset to a new trajectory.
+        """
         if not isinstance(data, TensorDictBase):
             raise TypeError(f"HindsightReplayBuffer stores TensorDicts, got {type(data).__name__}.")
         data = data.reshape(-1)
@@ -162,14 +168,29 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             if key not in data.keys(True):
                 raise KeyError(f"HindsightReplayBuffer needs {key!r} in every batch (a TorchRL collector writes it).")
         rows = data if self._pending is None else torch.cat([self._pending, data])
-        # A row is ready once a later (or its own) row of the same trajectory is done.
+        num_old = rows.shape[0] - data.shape[0]
         position = torch.arange(rows.shape[0])
         trajs, traj_of_row = torch.unique(rows[self.traj_key].reshape(-1), return_inverse=True)
-        ended = rows[self.done_key].reshape(-1)
-        last_end = torch.full((trajs.numel(),), -1).scatter_reduce(0, traj_of_row[ended], position[ended], "amax")
+        # A row is ready once a later (or its own) row of the same trajectory ends the episode: a done row,
+        # or the row before a reset.
+        ends = rows[self.done_key].reshape(-1).clone()
+        if self.init_key is not None and self.init_key in rows.keys(True):
+            ends |= _last_before_reset(traj_of_row, rows[self.init_key].reshape(-1))
+        last_end = torch.full((trajs.numel(),), -1).scatter_reduce(0, traj_of_row[ends], position[ends], "amax")
         ready = position <= last_end[traj_of_row]
+        # Trajectories absent from this batch were cut by a collector reset: write them as they stand.
+        present = torch.zeros(trajs.numel(), dtype=torch.bool)
+        present[traj_of_row[num_old:]] = True
+        ready |= ~present[traj_of_row]
         self._pending = rows[~ready] if not bool(ready.all()) else None
-        return self._write_episodes(rows[ready])
+        return self._write_episodes(rows[ready], update_priority=update_priority)
+
+    def add(self, data: TensorDictBase) -> torch.Tensor:
+        """One transition: held back like any other (see :meth:`extend`)."""
+        return self.extend(data.unsqueeze(0))
+
+    def __setitem__(self, index, value) -> None:
+        raise RuntimeError("HindsightReplayBuffer slots cannot be overwritten: write whole episodes with extend().")
 
     def end_episodes(self) -> torch.Tensor:
         """Writes every held-back episode as it stands (e.g. before the collector's envs are reset, or to
@@ -179,7 +200,7 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             return torch.zeros(0, dtype=torch.long)
         return self._write_episodes(pending)
 
-    def _write_episodes(self, rows: TensorDictBase) -> torch.Tensor:
+    def _write_episodes(self, rows: TensorDictBase, update_priority: bool | None = None) -> torch.Tensor:
         if rows.shape[0] == 0:
             return torch.zeros(0, dtype=torch.long)
         traj = rows[self.traj_key].reshape(-1)
@@ -198,7 +219,7 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         rows.set(STEP_KEY, step)
         rows.set(STEPS_LEFT_KEY, lengths[episode_of_row] - step)
         self._next_episode += int(starts.numel())
-        index = super().extend(rows)
+        index = super().extend(rows, update_priority=update_priority)
         self._check_contiguous(index, rows.shape[0])
         return index
 
@@ -212,29 +233,42 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             )
 
     # ------------------------------------------------------------------ read
-    def sample(self, batch_size: int | None = None, return_info: bool = False, **kwargs):
-        data, info = super().sample(batch_size, return_info=True, **kwargs)
-        index = torch.as_tensor(info["index"]).reshape(-1)
-        self._relabel(data, index)
-        return (data, info) if return_info else data
+    def _sample(self, batch_size: int) -> tuple[TensorDictBase, dict]:
+        # TensorDictReplayBuffer._sample, with the relabelling done on the stored rows, under the buffer's
+        # locks (a prefetching thread cannot interleave an extend) and before any sample-time transform (which
+        # must see the new goal, e.g. a CatTensors of observation and goal).
+        with self._replay_lock, self._write_lock:
+            index, info = self._sampler.sample(self._storage, batch_size)
+            info["index"] = index
+            data = self._storage.get(index)
+            if data.ndim != 1:
+                raise RuntimeError("HindsightReplayBuffer samples 1-D batches of transitions.")
+            self._relabel(data, torch.as_tensor(index, device=data.device).reshape(-1))
+        if self._transform is not None and len(self._transform):
+            with data.unlock_():
+                data = self._transform(data)
+        return data, info
 
     def _relabel(self, data: TensorDictBase, index: torch.Tensor) -> None:
-        size = index.numel()
+        size, device = index.numel(), data.device
+        has_bound = self.bound_key in data.keys(True)
         kind = torch.where(
-            torch.isfinite(data[self.bound_key].reshape(-1)) if self.bound_key in data.keys(True)
-            else torch.zeros(size, dtype=torch.bool),
+            torch.isfinite(data[self.bound_key].reshape(-1)) if has_bound
+            else torch.zeros(size, dtype=torch.bool, device=device),
             BOUND_KIND_RETURN, BOUND_KIND_NONE,
         ).to(torch.int8)
         num_her = round(self.her_ratio * size)
-        offsets = torch.zeros(size, dtype=torch.long)
-        data.set(OFFSET_KEY, offsets)
+        offsets = torch.zeros(size, dtype=torch.long, device=device)
         if num_her == 0:
+            data.set(OFFSET_KEY, offsets)
             data.set(self.bound_kind_key, kind)
             return
-        her = torch.randperm(size)[:num_her]
+        # Drawn on the CPU (the same numbers whatever the storage's device), then moved.
+        her = torch.randperm(size)[:num_her].to(device)
         steps_left = data[STEPS_LEFT_KEY].reshape(-1)[her]
-        offset = torch.floor(torch.rand(num_her) * steps_left).long() + 1  # d, uniform in 1..steps_left
+        offset = torch.floor(torch.rand(num_her).to(device) * steps_left).long() + 1  # d, uniform in 1..steps_left
         offsets[her] = offset
+        data.set(OFFSET_KEY, offsets)
         capacity = self._storage.max_size
         goal_rows = (index[her] + offset - 1) % capacity
         stored = self._storage._storage
@@ -265,10 +299,10 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             bound = goal_distance_bound(steps, self.gamma, self.rewards)
             kind[her] = BOUND_KIND_GOAL
         else:
-            bound = torch.full((num_her,), -torch.inf)
+            bound = torch.full((num_her,), -torch.inf, device=device)
             kind[her] = BOUND_KIND_NONE
-        if self.bound_key not in flat.keys(True):
-            flat.set(self.bound_key, torch.full((size,), -torch.inf))
+        if not has_bound:  # shaped like the reward, as DiscountedReturnToGo writes it
+            flat.set(self.bound_key, torch.full_like(flat[self.reward_key], -torch.inf, dtype=torch.float32))
         _set_rows(flat, self.bound_key, her, bound)
         flat.set(self.bound_kind_key, kind)
 
@@ -276,37 +310,65 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         """The first ``k`` in ``1..d`` at which the stored trajectory's achieved goal already earns the success
         reward for ``goal`` (``k = d`` at the latest: that is where the goal comes from)."""
         width = int(offset.max())
-        ahead = torch.arange(width)
+        ahead = torch.arange(width, device=rows.device)
         slots = (rows[:, None] + ahead) % self._storage.max_size
         achieved = next_achieved[slots]  # [n, width, goal_dim]
         reached = self.reward_fn(achieved, goal[:, None].expand_as(achieved)).reshape(slots.shape)
         reached = (reached == self.success_reward) & (ahead < offset[:, None])
-        reached[torch.arange(rows.numel()), offset - 1] = True
+        reached[torch.arange(rows.numel(), device=rows.device), offset - 1] = True
         return reached.to(torch.int8).argmax(dim=1) + 1  # argmax returns the first maximum
 
     # ------------------------------------------------------------------ state
-    def dumps(self, path) -> None:
-        super().dumps(path)
-        from pathlib import Path
+    def _hindsight_state(self) -> dict:
+        return {"next_episode": self._next_episode,
+                "pending": None if self._pending is None else self._pending.to_dict()}
 
-        state = {"next_episode": self._next_episode,
-                 "pending": None if self._pending is None else self._pending.to_dict()}
-        torch.save(state, Path(path) / "hindsight.pt")
-
-    def loads(self, path) -> None:
-        super().loads(path)
-        from pathlib import Path
-
-        from tensordict import TensorDict
-
-        state = torch.load(Path(path) / "hindsight.pt", weights_only=True)
+    def _load_hindsight_state(self, state: dict) -> None:
         self._next_episode = int(state["next_episode"])
         pending = state["pending"]
         self._pending = None if pending is None else TensorDict(pending).auto_batch_size_(batch_dims=1)
 
+    def state_dict(self) -> dict:
+        state = super().state_dict()
+        state["_hindsight"] = self._hindsight_state()
+        return state
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        state_dict = dict(state_dict)
+        hindsight = state_dict.pop("_hindsight", None)
+        super().load_state_dict(state_dict)
+        if hindsight is not None:
+            self._load_hindsight_state(hindsight)
+
+    def dumps(self, path) -> None:
+        super().dumps(path)
+        torch.save(self._hindsight_state(), Path(path) / "hindsight.pt")
+
+    def loads(self, path) -> None:
+        super().loads(path)
+        self._load_hindsight_state(torch.load(Path(path) / "hindsight.pt", weights_only=True))
+
     def empty(self, *args, **kwargs) -> None:
         super().empty(*args, **kwargs)
         self._pending = None
+
+
+def _last_before_reset(traj_of_row: torch.Tensor, init: torch.Tensor) -> torch.Tensor:
+    """Marks, for each row flagged ``init``, the latest earlier row of the same trajectory (which then ends
+    its episode): rows of one trajectory are in time order but need not be adjacent."""
+    ends = torch.zeros_like(init)
+    if not bool(init.any()):
+        return ends
+    position = torch.arange(init.numel())
+    for_init = torch.nonzero(init).squeeze(-1)
+    # latest earlier row of the same trajectory: per trajectory, rows sorted by position
+    order = torch.argsort(traj_of_row * init.numel() + position)
+    rank = torch.empty_like(order)
+    rank[order] = position
+    previous = order[(rank[for_init] - 1).clamp_min(0)]
+    valid = (rank[for_init] > 0) & (traj_of_row[previous] == traj_of_row[for_init])
+    ends[previous[valid]] = True
+    return ends
 
 
 def _as_tuple(key: NestedKey) -> tuple:

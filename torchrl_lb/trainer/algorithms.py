@@ -54,6 +54,7 @@ class Algorithm:
     anneal: Callable[[int], None]  # advances exploration schedules by a number of frames
     normalizer: RunningNorm | None = None  # observation statistics, updated from every collected batch
     action_l2: float = 0.0  # weight of the actor's action penalty (HER's DDPG: 0.05)
+    action_scale: torch.Tensor | float = 1.0  # the largest action magnitude, per dimension
 
     def observe(self, data: TensorDictBase) -> None:
         """Sees every collected batch (before it is stored): updates the observation statistics."""
@@ -61,11 +62,11 @@ class Algorithm:
             self.normalizer.update(data)
 
     def extra_loss(self, batch: TensorDictBase) -> torch.Tensor | None:
-        """``action_l2 * mean(a^2)`` of the actor's actions on the batch, or None."""
+        """``action_l2 * mean((a / a_max)^2)`` of the actor's actions on the batch (HER's), or None."""
         if not self.action_l2:
             return None
         actions = self.policy(batch.select(*self.policy.in_keys).clone())["action"]
-        return self.action_l2 * actions.square().mean()
+        return self.action_l2 * (actions / self.action_scale).square().mean()
 
     @torch.no_grad()
     def q_value(self, batch: TensorDictBase) -> torch.Tensor:
@@ -172,8 +173,10 @@ def _soft_update(cfg: DictConfig, loss: LossModule) -> SoftUpdate:
 def _deterministic_algorithm(cfg: DictConfig, env: EnvBase, loss: LossModule, actor, inputs: _Inputs) -> Algorithm:
     loss.make_value_estimator(gamma=cfg.gamma)
     exploration, anneal = _exploration(cfg, env, actor)
+    high = env.action_spec.space.high
     return Algorithm(loss, actor, exploration, _soft_update(cfg, loss), anneal, normalizer=inputs.norm,
-                     action_l2=cfg.get("action_l2", 0.0))
+                     action_l2=cfg.get("action_l2", 0.0),
+                     action_scale=torch.maximum(high.abs(), env.action_spec.space.low.abs()))
 
 
 def _ddpg(cfg: DictConfig, env: EnvBase) -> Algorithm:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
-from tensordict.nn import TensorDictSequential
+from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
@@ -175,9 +175,28 @@ def _eval_policy(eval_cfg: DictConfig, algo: Algorithm, env: EnvBase):
     if eval_cfg.policy == "deterministic":
         return algo.policy
     if eval_cfg.policy == "epsilon":
-        noise = EGreedyModule(env.action_spec, eps_init=eval_cfg.epsilon, eps_end=eval_cfg.epsilon)
-        return TensorDictSequential(algo.policy, noise)
+        return EpsilonRandomActions(algo.policy, env.action_spec, eval_cfg.epsilon)
     raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {eval_cfg.policy!r}.")
+
+
+class EpsilonRandomActions(TensorDictModuleBase):
+    """The deterministic action of ``policy``, replaced by a uniformly random one with probability ``epsilon``.
+
+    TorchRL's ``EGreedyModule`` acts only under ``ExplorationType.RANDOM``, which would also make a stochastic
+    actor sample; evaluation wants the actor's deterministic action and the random share on top.
+    """
+
+    def __init__(self, policy: TensorDictModuleBase, action_spec, epsilon: float) -> None:
+        super().__init__()
+        self.policy = policy
+        self.greedy = EGreedyModule(action_spec, eps_init=epsilon, eps_end=epsilon)
+        self.in_keys, self.out_keys = list(policy.in_keys), list(policy.out_keys)
+
+    def forward(self, tensordict):
+        with set_exploration_type(ExplorationType.DETERMINISTIC):
+            tensordict = self.policy(tensordict)
+        with set_exploration_type(ExplorationType.RANDOM):
+            return self.greedy(tensordict)
 
 
 @torch.no_grad()
@@ -279,7 +298,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         ended = data["next", "done"].squeeze(-1)
         if ended.any():
             metrics["train/return"] = float(data["next", "episode_reward"][ended].mean())
-        if frames >= cfg.algo.init_random_frames:
+        if frames >= cfg.algo.init_random_frames and len(rb):  # (a hindsight buffer holds unfinished episodes)
             for update in range(cfg.algo.updates_per_batch):
                 last = update == cfg.algo.updates_per_batch - 1
                 counters["updates"] += 1

@@ -14,17 +14,21 @@ __all__ = ["RunningNorm", "ConcatInputs"]
 
 
 class RunningNorm(nn.Module):
-    """Per-key running mean and variance over every collected row, applied with clipping."""
+    """Per-key running mean and variance over every collected row, applied with clipping.
+
+    The statistics live in shared memory and are only ever updated in place, so the policy copies that
+    TorchRL's multi-process collectors send to their workers see every update too.
+    """
 
     def __init__(self, sizes: dict[str, int], clip: float = 5.0, eps: float = 1e-2) -> None:
         super().__init__()
         self.keys = list(sizes)
         self.clip, self.eps = float(clip), float(eps)
-        self.count = torch.zeros(())
-        self.total = {key: torch.zeros(size, dtype=torch.float64) for key, size in sizes.items()}
-        self.total_sq = {key: torch.zeros(size, dtype=torch.float64) for key, size in sizes.items()}
-        self.mean = {key: torch.zeros(size) for key, size in sizes.items()}
-        self.std = {key: torch.ones(size) for key, size in sizes.items()}
+        self.count = torch.zeros((), dtype=torch.float64).share_memory_()
+        self.total = {key: torch.zeros(size, dtype=torch.float64).share_memory_() for key, size in sizes.items()}
+        self.total_sq = {key: torch.zeros(size, dtype=torch.float64).share_memory_() for key, size in sizes.items()}
+        self.mean = {key: torch.zeros(size).share_memory_() for key, size in sizes.items()}
+        self.std = {key: torch.ones(size).share_memory_() for key, size in sizes.items()}
 
     @torch.no_grad()
     def update(self, data: TensorDictBase) -> None:
@@ -37,19 +41,22 @@ class RunningNorm(nn.Module):
         for key in self.keys:
             mean = self.total[key] / self.count
             var = (self.total_sq[key] / self.count - mean.square()).clamp_min(self.eps**2)
-            self.mean[key], self.std[key] = mean.float(), var.sqrt().float()
+            self.mean[key].copy_(mean)
+            self.std[key].copy_(var.sqrt())
 
     def normalize(self, key: str, value: torch.Tensor) -> torch.Tensor:
         return ((value - self.mean[key]) / self.std[key]).clamp(-self.clip, self.clip)
 
     def state_dict(self, *args, **kwargs) -> dict:
-        return {"count": self.count.clone(), "total": dict(self.total), "total_sq": dict(self.total_sq),
-                "mean": dict(self.mean), "std": dict(self.std)}
+        return {"count": self.count.clone(), **{name: {key: value.clone() for key, value in getattr(self, name).items()}
+                                                for name in ("total", "total_sq", "mean", "std")}}
 
+    @torch.no_grad()
     def load_state_dict(self, state: dict, *args, **kwargs) -> None:
-        self.count = state["count"].clone()
+        self.count.copy_(state["count"])
         for name in ("total", "total_sq", "mean", "std"):
-            setattr(self, name, {key: value.clone() for key, value in state[name].items()})
+            for key, value in getattr(self, name).items():
+                value.copy_(state[name][key])
 
 
 class ConcatInputs(nn.Module):
