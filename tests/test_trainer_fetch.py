@@ -42,3 +42,14 @@ def test_action_penalty_reaches_the_losss_actor_parameters():
     penalty.backward()
     weights = [v for k, v in algo.loss.actor_network_params.flatten_keys().items() if k.endswith("weight")]
     assert weights and all(w.grad is not None and w.grad.abs().sum() > 0 for w in weights)
+
+
+@pytest.mark.parametrize("method", ["her", "lb_gd", "lb_dr_gd"])
+@pytest.mark.parametrize("backend", ["mujoco", "pybullet"])
+def test_pioneer_push_smoke_run(backend, method, tmp_path):
+    cfg = config("experiment=pioneer_td3_cpu", "env=pioneer_push", f"env.make_kwargs.backend={backend}",
+                 f"method={method}", "collector=single", *SMOKE, "algo.updates_per_batch=3")
+    assert (cfg.algo.name, cfg.method.her_ratio, cfg.algo.policy_noise) == ("td3", 0.5, 0.0)
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] == 400 and 0.0 <= metrics["eval/success_rate"] <= 1.0
+    assert ("lower_bound/frac_goal_bound_higher" in metrics) == (method != "her")

@@ -30,20 +30,23 @@ from torchrl_lb.envs.atari import make_atari_env
 __all__ = ["env_factory", "goal_reward_fn", "is_discrete"]
 
 
-def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, episodic: bool) -> gym.Env:
+def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, episodic: bool,
+              make_kwargs: tuple = ()) -> gym.Env:
     """The gymnasium env, after importing the package that registers it, made episodic if asked."""
     if gym_module:
         gym.register_envs(importlib.import_module(gym_module))
-    kwargs = {} if max_episode_steps is None else {"max_episode_steps": int(max_episode_steps)}
+    kwargs = dict(make_kwargs)
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = int(max_episode_steps)
     env = gym.make(name, **kwargs)
     return EpisodicGoalWrapper(env) if episodic else env
 
 
 def _make_one(
     name: str, max_episode_steps: int | None, info_keys: tuple[str, ...] = (), gym_module: str | None = None,
-    episodic: bool = False,
+    episodic: bool = False, make_kwargs: tuple = (),
 ) -> EnvBase:
-    env = GymWrapper(_gym_make(name, max_episode_steps, gym_module, episodic), device="cpu")
+    env = GymWrapper(_gym_make(name, max_episode_steps, gym_module, episodic, make_kwargs), device="cpu")
     if info_keys:  # e.g. ("is_success",): written to the "next" entries, where evaluation reads success
         env.set_info_dict_reader(default_info_dict_reader(list(info_keys)))
     return TransformedEnv(
@@ -73,13 +76,20 @@ def env_factory(env_cfg: DictConfig, num_envs: int = 1, *, evaluation: bool = Fa
     make = partial(
         _make_one, env_cfg.name, env_cfg.get("max_episode_steps"), tuple(env_cfg.get("info_keys") or ()),
         env_cfg.get("gym_module"), bool(env_cfg.get("goal_env", False) and env_cfg.get("episodic", False)),
+        _make_kwargs(env_cfg),
     )
     return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
 
 
+def _make_kwargs(env_cfg: DictConfig) -> tuple:
+    """``env.make_kwargs`` (extra ``gymnasium.make`` arguments, e.g. a Pioneer backend), hashable."""
+    kwargs = env_cfg.get("make_kwargs") or {}
+    return tuple(sorted(dict(kwargs).items()))
+
+
 def goal_reward_fn(env_cfg: DictConfig) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """The goal env's own vectorised ``compute_reward(achieved, desired, info)``, on tensors."""
-    unwrapped = _gym_make(env_cfg.name, None, env_cfg.get("gym_module"), False).unwrapped
+    unwrapped = _gym_make(env_cfg.name, None, env_cfg.get("gym_module"), False, _make_kwargs(env_cfg)).unwrapped
     if not hasattr(unwrapped, "compute_reward"):
         raise ValueError(f"{env_cfg.name} has no compute_reward: it is not a goal env.")
     return partial(_tensor_reward, unwrapped.compute_reward)

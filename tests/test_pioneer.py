@@ -1,0 +1,160 @@
+"""Pioneer Push / PushReach: the goal-env API, determinism, and physics sanity on both backends."""
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import torchrl_lb.envs.pioneer  # noqa: E402,F401  (registers the envs)
+from torchrl_lb.envs.pioneer import SPEC  # noqa: E402
+from torchrl_lb.envs.pioneer.controller import push_action, push_reach_action  # noqa: E402
+
+BACKENDS = ["mujoco", "pybullet"]
+
+
+def make(backend, reach=False, **kwargs):
+    return gym.make("PioneerPushReach-v0" if reach else "PioneerPush-v0", backend=backend, **kwargs)
+
+
+def drive(env, action, steps):
+    for _ in range(steps):
+        env.step(action)
+    return env.unwrapped.backend.car_state()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_goal_env_api(backend):
+    env = make(backend)
+    obs, info = env.reset(seed=0)
+    assert set(obs) == {"observation", "achieved_goal", "desired_goal"} and obs["observation"].shape == (12,)
+    assert obs["achieved_goal"].shape == obs["desired_goal"].shape == (2,) and info["is_success"] == 0.0
+    unwrapped = env.unwrapped
+    achieved = np.array([[0.0, 0.0], [0.0, 0.49], [3.0, 4.0]])
+    assert unwrapped.compute_reward(achieved, np.zeros((3, 2)), None).tolist() == [0.0, 0.0, -1.0]
+    reach = make(backend, reach=True)
+    obs, _ = reach.reset(seed=0)
+    assert obs["achieved_goal"].shape == (4,)
+    # the 4-d goal: success needs the L2 norm over car and cube together below 0.5
+    assert reach.unwrapped.compute_reward(np.array([0.3, 0.0, 0.3, 0.0]), np.zeros(4), None) == 0.0
+    assert reach.unwrapped.compute_reward(np.array([0.4, 0.0, 0.4, 0.0]), np.zeros(4), None) == -1.0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_placements_follow_the_spec(backend):
+    env = make(backend, reach=True)
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        car, cube = obs["observation"][:2], obs["observation"][7:9]
+        car_goal, cube_goal = obs["desired_goal"][:2], obs["desired_goal"][2:]
+        assert 0.49 <= np.linalg.norm(cube - car) <= 1.01
+        assert 0.49 <= np.linalg.norm(cube_goal - cube) <= 1.01
+        assert 0.49 <= np.linalg.norm(car_goal - cube_goal) <= 1.01
+        assert np.all(np.abs(np.concatenate([car, cube, car_goal, cube_goal])) <= 4.5)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_success_terminates_and_the_time_limit_truncates(backend):
+    env = make(backend)
+    obs, _ = env.reset(seed=1)
+    unwrapped = env.unwrapped
+    unwrapped.goal = obs["achieved_goal"] + np.array([0.3, 0.0])  # the cube already within 0.5 m
+    _, reward, terminated, truncated, info = env.step([0.0, 0.0])
+    assert (reward, terminated, truncated, info["is_success"]) == (0.0, True, False, 1.0)
+    env.reset(seed=2)
+    env.unwrapped.goal = np.array([100.0, 100.0])
+    for step in range(100):
+        _, reward, terminated, truncated, _ = env.step([0.0, 0.0])
+        assert reward == -1.0 and not terminated
+    assert truncated and step == 99  # 100 steps for Push
+    reach = make(backend, reach=True)
+    assert reach.spec.max_episode_steps == 200
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_seed_same_trajectory(backend):
+    def trajectory():
+        env = make(backend)
+        env.reset(seed=7)
+        rng = np.random.default_rng(0)
+        return np.stack([env.step(rng.uniform(-1, 1, 2))[0]["observation"] for _ in range(30)])
+
+    assert np.array_equal(trajectory(), trajectory())
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_equal_wheel_commands_drive_straight_at_wheel_radius_times_speed(backend):
+    env = make(backend)
+    env.reset(seed=0)
+    env.unwrapped.backend.reset([-4.0, 0.0], 0.0, [3.0, 3.0], 0.0)
+    state = drive(env, [1.0, 1.0], 20)  # 2 s at the full command
+    wheels = env.unwrapped.backend.wheel_speeds()
+    assert abs(state[1]) < 0.05 and abs(state[2]) < 0.05  # straight: no sideways drift, no turn
+    assert wheels.min() > 0.8 * SPEC.max_wheel_speed  # near 30 rad/s under the 1 N m limit
+    assert state[3] == pytest.approx(SPEC.wheel_radius * wheels.mean(), rel=0.1)  # rolling without slip
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_opposite_wheel_commands_turn_in_place(backend):
+    env = make(backend)
+    env.reset(seed=0)
+    env.unwrapped.backend.reset([0.0, 0.0], 0.0, [3.0, 3.0], 0.0)
+    state = drive(env, [1.0, -1.0], 10)
+    assert state[5] < -3.0  # left forward, right back: clockwise
+    assert np.linalg.norm(state[:2]) < 0.15
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_walls_keep_car_and_cube_inside(backend):
+    env = make(backend)
+    env.reset(seed=0)
+    backend_ = env.unwrapped.backend
+    backend_.reset([3.5, 0.0], 0.0, [4.2, 0.0], 0.0)  # full speed at the wall, pushing the cube into it
+    for _ in range(60):
+        env.step([1.0, 1.0])
+        car, cube = backend_.car_state(), backend_.cube_state()
+        assert np.all(np.abs(car[:2]) < 5.0) and np.all(np.abs(cube[:2]) < 5.0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_car_pushes_the_cube(backend):
+    env = make(backend)
+    env.reset(seed=0)
+    backend_ = env.unwrapped.backend
+    backend_.reset([0.0, 0.0], 0.0, [0.6, 0.0], 0.0)
+    for _ in range(15):
+        env.step([0.3, 0.3])
+    cube = backend_.cube_state()
+    assert cube[0] > 1.2 and abs(cube[1]) < 0.3  # pushed forward, ahead of the car
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_rgb_array_rendering(backend):
+    env = make(backend, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 0
+
+
+def solved_share(backend, reach, episodes=20):
+    env = make(backend, reach=reach)
+    controller = push_reach_action if reach else push_action
+    solved = 0
+    for seed in range(episodes):
+        obs, _ = env.reset(seed=seed)
+        while True:
+            obs, _, terminated, truncated, _ = env.step(controller(obs["observation"], obs["desired_goal"]))
+            if terminated or truncated:
+                solved += terminated
+                break
+    return solved / episodes
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_hand_written_controller_solves_push(backend):
+    assert solved_share(backend, reach=False) > 0.5
+
+
+def test_a_hand_written_controller_solves_push_reach_on_mujoco():
+    assert solved_share("mujoco", reach=True) > 0.5
