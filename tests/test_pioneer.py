@@ -151,10 +151,22 @@ def solved_share(backend, reach, episodes=20):
     return solved / episodes
 
 
+@pytest.mark.parametrize("reach", [False, True], ids=["push", "push_reach"])
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_a_hand_written_controller_solves_push(backend):
-    assert solved_share(backend, reach=False) > 0.5
+def test_a_hand_written_controller_solves_most_episodes(backend, reach):
+    assert solved_share(backend, reach=reach) > 0.5
 
 
-def test_a_hand_written_controller_solves_push_reach_on_mujoco():
-    assert solved_share("mujoco", reach=True) > 0.5
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_contacts_are_stable_at_rest(backend):
+    """With the chosen physics step (10 substeps of 10 ms), a car and cube left alone stay put: no jitter,
+    no sinking through the floor, no creeping."""
+    env = make(backend)
+    env.reset(seed=0)
+    backend_ = env.unwrapped.backend
+    backend_.reset([1.0, -1.0], 0.7, [2.0, 0.5], 0.3)
+    drive(env, [0.0, 0.0], 5)  # settle
+    car, cube = backend_.car_state(), backend_.cube_state()
+    drive(env, [0.0, 0.0], 50)
+    assert np.abs(backend_.car_state()[:3] - car[:3]).max() < 0.01
+    assert np.abs(backend_.cube_state() - cube).max() < 0.01

@@ -46,8 +46,9 @@ def _push(car: np.ndarray, yaw: float, yaw_rate: float, cube: np.ndarray, goal: 
     offset = car - cube
     lateral = abs(direction[0] * offset[1] - direction[1] * offset[0])
     heading = abs(_wrap(np.arctan2(direction[1], direction[0]) - yaw))
-    if np.dot(offset, direction) < -0.3 and lateral < 0.12 and heading < 0.35:
-        return _drive_to(car, yaw, yaw_rate, goal + direction * 0.3, speed=0.25)  # lined up: push through
+    if np.dot(offset, direction) < -0.3 and lateral < 0.15 and heading < 0.5:
+        # lined up: push, steering through the cube's centre along the cube-goal line (keeps it centred)
+        return _drive_to(car, yaw, yaw_rate, cube + direction * 0.4, speed=0.25)
     return _drive_to(car, yaw, yaw_rate, _around_cube(car, cube, behind))
 
 
@@ -61,6 +62,9 @@ def push_reach_action(observation: np.ndarray, desired_goal: np.ndarray) -> np.n
     """PushReach: push the cube onto its goal, then drive the car to its own goal around the cube."""
     car, yaw, yaw_rate, cube = observation[:2], np.arctan2(observation[3], observation[2]), observation[6], observation[7:9]
     car_goal, cube_goal = desired_goal[:2], desired_goal[2:]
-    if np.linalg.norm(cube - cube_goal) > 0.25:
+    if np.linalg.norm(cube - cube_goal) > 0.2:
         return _push(car, yaw, yaw_rate, cube, cube_goal)
+    facing_cube = np.cos(_wrap(np.arctan2(*(cube - car)[::-1]) - yaw)) > 0.5
+    if np.linalg.norm(cube - car) < 0.7 and facing_cube and np.linalg.norm(car_goal - car) > 0.3:
+        return np.array([-0.3, -0.3])  # back off the cube before turning away, or the chassis sweeps it
     return _drive_to(car, yaw, yaw_rate, _around_cube(car, cube, car_goal))
