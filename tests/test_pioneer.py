@@ -1,15 +1,11 @@
 """Pioneer Push / PushReach: the goal-env API, determinism, and physics sanity on both backends."""
-import os
+import gymnasium as gym
+import numpy as np
+import pytest
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering
-
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-import torchrl_lb.envs.pioneer  # noqa: E402,F401  (registers the envs)
-from torchrl_lb.envs.pioneer import SPEC  # noqa: E402
-from torchrl_lb.envs.pioneer.controller import push_action, push_reach_action  # noqa: E402
+import torchrl_lb.envs.pioneer  # noqa: F401  (registers the envs; MUJOCO_GL=egl is set in conftest.py)
+from torchrl_lb.envs.pioneer import SPEC
+from torchrl_lb.envs.pioneer.controller import push_action, push_reach_action
 
 BACKENDS = ["mujoco", "pybullet"]
 
