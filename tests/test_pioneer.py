@@ -69,6 +69,50 @@ def test_success_terminates_and_the_time_limit_truncates(backend):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
+def test_a_reset_does_not_depend_on_earlier_episodes(backend):
+    env = make(backend)
+    rng = np.random.default_rng(1)
+    first = None
+    for _ in range(3):
+        env.reset(seed=123)
+        observation = np.stack([env.step([0.3, -0.7])[0]["observation"] for _ in range(5)])
+        first = observation if first is None else first
+        assert np.array_equal(observation, first)
+        for _ in range(20):  # some history in between
+            env.step(rng.uniform(-1, 1, 2))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_gymnasium_env_checker_passes(backend):
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(make(backend).unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_cube_never_starts_touching_the_car(backend):
+    env = make(backend)
+    for seed in range(150):
+        obs, _ = env.reset(seed=seed)
+        cube = env.unwrapped.backend.cube_state()
+        env.step([0.0, 0.0])
+        assert np.abs(env.unwrapped.backend.cube_state()[:2] - cube[:2]).max() < 1e-3, seed  # not pushed apart
+
+
+def test_both_backends_drive_the_same_way():
+    """Full speed ahead for 2 s, then a gentle turn: the two physics agree to a few centimetres."""
+    states = {}
+    for backend in BACKENDS:
+        env = make(backend)
+        env.reset(seed=0)
+        env.unwrapped.backend.reset([-4.0, 0.0], 0.0, [3.0, 3.0], 0.0)
+        drive(env, [1.0, 1.0], 20)
+        states[backend] = drive(env, [0.3, 0.5], 10)
+    assert np.abs(states["mujoco"][:2] - states["pybullet"][:2]).max() < 0.1
+    assert abs(states["mujoco"][2] - states["pybullet"][2]) < 0.15
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_same_seed_same_trajectory(backend):
     def trajectory():
         env = make(backend)
@@ -87,7 +131,7 @@ def test_equal_wheel_commands_drive_straight_at_wheel_radius_times_speed(backend
     state = drive(env, [1.0, 1.0], 20)  # 2 s at the full command
     wheels = env.unwrapped.backend.wheel_speeds()
     assert abs(state[1]) < 0.05 and abs(state[2]) < 0.05  # straight: no sideways drift, no turn
-    assert wheels.min() > 0.8 * SPEC.max_wheel_speed  # near 30 rad/s under the 1 N m limit
+    assert wheels.min() > 0.97 * SPEC.max_wheel_speed  # 30 rad/s reached under the 1 N m limit
     assert state[3] == pytest.approx(SPEC.wheel_radius * wheels.mean(), rel=0.1)  # rolling without slip
 
 

@@ -89,9 +89,11 @@ def _make_kwargs(env_cfg: DictConfig) -> tuple:
 
 def goal_reward_fn(env_cfg: DictConfig) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """The goal env's own vectorised ``compute_reward(achieved, desired, info)``, on tensors."""
-    unwrapped = _gym_make(env_cfg.name, None, env_cfg.get("gym_module"), False, _make_kwargs(env_cfg)).unwrapped
+    env = _gym_make(env_cfg.name, None, env_cfg.get("gym_module"), False, _make_kwargs(env_cfg))
+    unwrapped = env.unwrapped
     if not hasattr(unwrapped, "compute_reward"):
         raise ValueError(f"{env_cfg.name} has no compute_reward: it is not a goal env.")
+    env.close()  # compute_reward is arithmetic on goals: the simulator is not needed
     return partial(_tensor_reward, unwrapped.compute_reward)
 
 

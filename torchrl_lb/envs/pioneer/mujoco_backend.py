@@ -25,7 +25,7 @@ def _model_xml(spec: PioneerSpec) -> str:
     return f"""
 <mujoco model="pioneer">
   <option timestep="{spec.physics_dt}" integrator="implicitfast"/>
-  <default><geom friction="{spec.friction} 0.005 0.0001" solref="0.01 1"/></default>
+  <default><geom friction="{spec.friction} 0.005 0.0001" solref="0.02 1"/></default>
   <visual><global offwidth="640" offheight="480"/></visual>
   <worldbody>
     <light pos="0 0 8" dir="0 0 -1"/>
@@ -96,7 +96,7 @@ class MujocoBackend:
         """``[x, y, yaw, vx, vy, yaw rate]`` of the chassis."""
         q, v = self.data.qpos, self.data.qvel
         w, _, _, z = q[self._car_q + 3:self._car_q + 7]
-        yaw = 2 * np.arctan2(z, w)
+        yaw = (2 * np.arctan2(z, w) + np.pi) % (2 * np.pi) - np.pi
         return np.array([q[self._car_q], q[self._car_q + 1], yaw, v[self._car_v], v[self._car_v + 1],
                          v[self._car_v + 5]])
 

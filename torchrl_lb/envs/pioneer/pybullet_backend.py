@@ -35,7 +35,7 @@ class PybulletBackend:
         cube_shape = p.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[c, c, c])
         cube_visual = p.createVisualShape(pybullet.GEOM_BOX, halfExtents=[c, c, c], rgbaColor=[.1, .4, .9, 1])
         self.cube = p.createMultiBody(spec.cube_mass, cube_shape, cube_visual, basePosition=[2, 0, c])
-        p.changeDynamics(self.cube, -1, lateralFriction=spec.friction)
+        p.changeDynamics(self.cube, -1, lateralFriction=spec.friction, linearDamping=0.0, angularDamping=0.0)
         self._state = p.saveState()
 
     def _build_car(self) -> int:
@@ -76,6 +76,8 @@ class PybulletBackend:
                              jointDamping=0.0, localInertiaDiagonal=cylinder_inertia)
         p.changeDynamics(car, 2, lateralFriction=0.0, spinningFriction=0.0, rollingFriction=0.0)  # the caster
         p.changeDynamics(car, -1, lateralFriction=spec.friction)
+        for link in (-1, 0, 1, 2):  # Bullet damps every body by default (0.04); MuJoCo does not
+            p.changeDynamics(car, link, linearDamping=0.0, angularDamping=0.0)
         return car
 
     def _com_offset(self, orientation) -> np.ndarray:
@@ -87,6 +89,11 @@ class PybulletBackend:
     def reset(self, car_xy, car_yaw: float, cube_xy, cube_yaw: float) -> None:
         p = self.p
         p.restoreState(self._state)
+        # Bullet keeps the last episode's contact points (and their warm-started forces) across restoreState:
+        # lift everything out of contact and let collision detection drop them, or a reset depends on history.
+        for body in (self.car, self.cube):
+            p.resetBasePositionAndOrientation(body, [0, 0, 50 + 5 * body], [0, 0, 0, 1])
+        p.performCollisionDetection()
         orientation = p.getQuaternionFromEuler([0, 0, car_yaw])
         axle = np.array([car_xy[0], car_xy[1], self.spec.wheel_height])
         p.resetBasePositionAndOrientation(self.car, list(axle + self._com_offset(orientation)), orientation)
@@ -131,7 +138,7 @@ class PybulletBackend:
         view = p.computeViewMatrixFromYawPitchRoll([x, y, 0], 6.0, 0.0, -60.0, 0.0, 2)
         projection = p.computeProjectionMatrixFOV(60, width / height, 0.1, 50)
         _, _, rgba, _, _ = p.getCameraImage(width, height, view, projection, renderer=pb.ER_TINY_RENDERER)
-        return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3]
+        return np.ascontiguousarray(np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[..., :3])
 
     def close(self) -> None:
         try:

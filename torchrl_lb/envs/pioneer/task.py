@@ -54,6 +54,8 @@ class PioneerEnv(gym.Env):
         self.pioneer = spec
         self.backend_name = backend
         self.backend = _make_backend(backend, spec)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}.")
         self.render_mode = render_mode
         goal_dim = 4 if reach else 2
         box = lambda n: gym.spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)  # noqa: E731
@@ -67,7 +69,7 @@ class PioneerEnv(gym.Env):
     def compute_reward(self, achieved_goal, desired_goal, info) -> np.ndarray:
         """-1 per step, 0 within 0.5 m (L2 over the whole goal vector); vectorised over leading dims."""
         distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
-        return -(distance >= DISTANCE_THRESHOLD).astype(np.float64)
+        return np.where(distance < DISTANCE_THRESHOLD, 0.0, -1.0)
 
     def _achieved(self) -> np.ndarray:
         cube = self.backend.cube_state()[:2]
@@ -92,12 +94,26 @@ class PioneerEnv(gym.Env):
             if np.all(np.abs(point) <= limit):
                 return point
 
+    def _overlaps_car(self, car: np.ndarray, car_yaw: float, cube: np.ndarray) -> bool:
+        """Whether a cube at ``cube`` (any yaw: its circumscribed circle) would touch the car's footprint."""
+        spec = self.pioneer
+        c, s = np.cos(car_yaw), np.sin(car_yaw)
+        dx, dy = cube - car
+        local = np.array([c * dx + s * dy, -s * dx + c * dy])  # in the car's frame (x forward)
+        half_length = spec.chassis_size[0] / 2
+        half_width = spec.track / 2 + spec.wheel_width / 2
+        centre_x = -spec.chassis_shift
+        nearest = np.clip(local, [centre_x - half_length, -half_width], [centre_x + half_length, half_width])
+        return bool(np.linalg.norm(local - nearest) < spec.cube_size / np.sqrt(2) + 0.02)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         super().reset(seed=seed)
         limit = self.pioneer.arena_size / 2 - _MARGIN
         car = self.np_random.uniform(-limit, limit, size=2)
         car_yaw = self.np_random.uniform(-np.pi, np.pi)
         cube = self._around(car)
+        while self._overlaps_car(car, car_yaw, cube):  # a 0.5 m placement can touch the chassis corner
+            cube = self._around(car)
         cube_goal = self._around(cube)
         self.goal = np.concatenate([self._around(cube_goal), cube_goal]) if self.reach else cube_goal
         self.backend.reset(car, car_yaw, cube, self.np_random.uniform(-np.pi, np.pi))
