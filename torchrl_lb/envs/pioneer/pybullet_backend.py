@@ -71,7 +71,7 @@ class PybulletBackend:
         cylinder_inertia = [m * (3 * r * r + w * w) / 12, m * r * r / 2, m * (3 * r * r + w * w) / 12]
         for wheel_link in (0, 1):
             # spinning (torsional) friction stands in for the scrub of a wheel's contact patch, which the
-            # sphere lacks: with 0.02 an in-place turn runs at the MuJoCo car's rate (4.7 vs 5.2 rad/s at 1 s)
+            # sphere lacks: with 0.02 an in-place turn runs at the MuJoCo car's rate (5.07 vs 5.17 rad/s at 1 s)
             p.changeDynamics(car, wheel_link, lateralFriction=spec.friction, spinningFriction=0.02,
                              jointDamping=0.0, localInertiaDiagonal=cylinder_inertia)
         p.changeDynamics(car, 2, lateralFriction=0.0, spinningFriction=0.0, rollingFriction=0.0)  # the caster
