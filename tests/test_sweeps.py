@@ -1,0 +1,50 @@
+"""Sweeps through Hydra's launchers: a two-job local parallel multirun end to end, and the cluster launcher
+configs composing."""
+import subprocess
+import sys
+from pathlib import Path
+
+from hydra import compose, initialize_config_dir
+from trainer_configs import CONFIG_DIR
+
+from torchrl_lb.report import main as report_main
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ["env=cartpole", "algo=dqn", "total_frames=400", "algo.frames_per_batch=100", "algo.init_random_frames=200",
+        "algo.updates_per_batch=2", "algo.batch_size=32", "eval.every_frames=200", "eval.episodes=1",
+        "eval.max_steps=50", "progress_bar=false", "num_threads=1", "checkpoint.every_frames=0"]
+
+
+def test_two_job_local_multirun_in_parallel_feeds_the_report(tmp_path):
+    sweep = tmp_path / "sweep"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "sota-implementations" / "train.py"), "-m", "hydra/launcher=local",
+         "method=none,lb_dr", *TINY, f"hydra.sweep.dir={sweep}"],
+        cwd=ROOT, capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "Joblib.Parallel(n_jobs=2" in result.stdout + result.stderr  # the jobs ran in parallel processes
+    runs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
+    assert runs == ["CartPole-v1_dqn_lb_dr_seed0", "CartPole-v1_dqn_none_seed0"]
+    for run in runs:
+        assert (sweep / run / "logs" / "scalars" / "eval" / "return.csv").read_text().strip()
+    report_main([str(sweep), "--threshold", "20"])
+    summary = (sweep / "summary.md").read_text()
+    assert "| lb_dr |" in summary and "| none |" in summary
+    assert (sweep / "learning_curves.png").exists() and (sweep / "learning_curves.pdf").exists()
+
+
+def test_slurm_launcher_config_composes():
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_ == "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"
+    assert (launcher.partition, launcher.cpus_per_task, launcher.timeout_min) == ("gpu", 40, 2880)
+
+
+def test_local_launcher_config_composes():
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=local"], return_hydra_config=True)
+    assert cfg.hydra.launcher._target_ == "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"
+    assert cfg.hydra.launcher.n_jobs == 2
