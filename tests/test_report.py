@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from torchrl_lb.report import load_runs, main, mean_curve, summary_table
+from torchrl_lb.report import baseline_table, load_runs, main, mean_curve, summary_table
 
 
 def _run(root: Path, method: str, seed: int, rows: list[tuple[int, float]]) -> None:
@@ -43,3 +43,46 @@ def test_main_writes_plot_and_table(sweep, capsys):
     assert (sweep / "learning_curves.pdf").stat().st_size > 0
     assert "lb_dr" in (sweep / "summary.md").read_text()
     assert "frames to threshold" in capsys.readouterr().out
+
+
+def _task_run(root: Path, task: str, method: str, seed: int, scalars: dict[str, list[tuple[int, float]]]) -> None:
+    run = root / f"{task}_{method}_seed{seed}"
+    (run / "config.yaml").parent.mkdir(parents=True)
+    (run / "config.yaml").write_text(f"seed: {seed}\nmethod:\n  name: {method}\nenv:\n  name: {task}\n")
+    for name, rows in scalars.items():
+        path = run / "logs" / "scalars" / f"{name}.csv"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("".join(f"{s},{v}\n" for s, v in rows))
+
+
+def test_baseline_table_against_hand_computation(sweep):
+    table = baseline_table(load_runs(sweep), "none")
+    # none: mean 1, 12, 22 -> final 22, first reached at 300. lb_dr: mean 6, 32 (cut at 200) -> 22 at 200.
+    assert "| none | 2 | 300 | 22.00 +- 2.00 | 300 | 1.00 |" in table
+    assert "| lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 | 0.67 |" in table
+    assert "lb_dr: 1 of 2 runs still in progress or stopped early; its curve is cut at 200 frames" in table
+    assert "unequal" not in table
+
+
+def test_tasks_get_their_own_tables_panels_and_diagnostic_figures(tmp_path, capsys):
+    ret = "eval/success_rate"
+    _task_run(tmp_path, "Push", "her", 0, {ret: [(10, 0.0), (20, 0.2), (30, 0.4)], "train/q_value": [(10, -3.0)]})
+    _task_run(tmp_path, "Push", "her", 1, {ret: [(10, 0.0), (20, 0.4), (30, 0.6)]})
+    _task_run(tmp_path, "Push", "lb_gd", 0, {ret: [(10, 0.2), (20, 0.6), (30, 0.8)],
+                                             "lower_bound/frac_goal_bound_higher": [(10, 0.1), (20, 0.05)]})
+    _task_run(tmp_path, "Slide", "her", 0, {ret: [(10, 0.1), (20, 0.1)]})
+    _task_run(tmp_path, "Slide", "lb_gd", 0, {ret: [(10, 0.0), (20, 0.05)]})
+    runs = load_runs(tmp_path, ret)
+    assert {run.task for run in runs} == {"Push", "Slide"}
+    table = baseline_table(runs, "her")
+    push, slide = table.split("### Slide")
+    # Push: her mean 0, 0.3, 0.5 -> final 0.5 at 30; lb_gd 0.2, 0.6, 0.8 -> reaches 0.5 at 20: ratio 0.67.
+    assert "| her | 2 | 30 | 0.50 +- 0.10 | 30 | 1.00 |" in push and "| lb_gd | 1 | 30 | 0.80 +- 0.00 | 20 | 0.67 |" in push
+    assert "unequal numbers of seeds: her 2, lb_gd 1" in push
+    # Slide: her final 0.1, first reached at 10; lb_gd never reaches 0.1.
+    assert "| her | 1 | 20 | 0.10 +- 0.00 | 10 | 1.00 |" in slide and "| lb_gd | 1 | 20 | 0.05 +- 0.00 | not reached | n/a |" in slide
+    main([str(tmp_path), "--metric", ret])  # her is found and used as the baseline
+    assert "ratio to her" in capsys.readouterr().out
+    for name in ("learning_curves_by_task", "bound_fraction_goal", "learned_value"):
+        assert (tmp_path / f"{name}.png").stat().st_size > 0 and (tmp_path / f"{name}.pdf").stat().st_size > 0
+    assert not (tmp_path / "bound_fraction_return.png").exists()  # nothing logged it

@@ -7,7 +7,6 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from trainer_configs import CONFIG_DIR
 
-from torchrl_lb.report import main as report_main
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["env=cartpole", "algo=dqn", "total_frames=400", "algo.frames_per_batch=100", "algo.init_random_frames=200",
@@ -28,8 +27,11 @@ def test_two_job_local_multirun_in_parallel_feeds_the_report(tmp_path):
     assert runs == ["CartPole-v1_dqn_lb_dr_seed0", "CartPole-v1_dqn_none_seed0"]
     for run in runs:
         assert (sweep / run / "logs" / "scalars" / "eval" / "return.csv").read_text().strip()
-    report_main([str(sweep), "--threshold", "20"])
+    report = subprocess.run([str(Path(sys.executable).parent / "torchrl-lb-report"), str(sweep), "--threshold", "20"],
+                            capture_output=True, text=True, timeout=300)  # the console entry point
+    assert report.returncode == 0, report.stderr[-2000:]
     summary = (sweep / "summary.md").read_text()
+    assert "ratio to none" in summary
     assert "| lb_dr |" in summary and "| none |" in summary
     assert (sweep / "learning_curves.png").exists() and (sweep / "learning_curves.pdf").exists()
 

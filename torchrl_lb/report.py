@@ -1,10 +1,17 @@
-"""Learning curves and a summary table from the runs of a sweep (the logs TorchRL's CSVLogger writes).
+"""Learning curves, diagnostics and tables from the runs of one or more sweeps (the logs TorchRL's CSVLogger
+writes).
 
-    python -m torchrl_lb.report multirun/<sweep dir> --threshold 475
+    torchrl-lb-report multirun/<sweep dir> [more sweep dirs] [--metric eval/success_rate] [--threshold 475]
+    python -m torchrl_lb.report ...   # the same
 
-Each run directory holds ``config.yaml`` and ``logs/scalars/<name>.csv`` (``step,value`` rows). Runs are
-grouped by method; the plot shows the mean across seeds with a shaded +-1 std, and the table gives, per
-method, the final value and the frames at which the mean curve first reaches the threshold.
+Each run directory holds ``config.yaml`` and ``logs/scalars/<name>.csv`` (``step,value`` rows). Runs are grouped
+by task (``env.name``) and method; curves are the mean across seeds with a shaded +-1 std, cut to the frames all
+runs of a method reached. Written to the first sweep dir (or ``--out``): ``learning_curves`` (all runs) and
+``learning_curves_by_task`` (a panel per task), the per-kind fractions of a higher value target
+(``bound_fraction_*``) and the learned value (``learned_value``) where logged, each as PNG and PDF; and
+``summary.md``: per method the final value and frames to ``--threshold``, and per task the frames each method
+takes to reach the baseline's final performance as a ratio to the baseline's (``--baseline``: her, else none),
+with notes on unequal seed counts and runs still in progress.
 """
 from __future__ import annotations
 
@@ -16,7 +23,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-__all__ = ["Run", "load_runs", "mean_curve", "summary_table", "plot_curves", "main"]
+__all__ = ["Run", "load_runs", "mean_curve", "summary_table", "baseline_table", "plot_curves", "plot_panels",
+           "main"]
 
 
 @dataclass
@@ -25,6 +33,7 @@ class Run:
     seed: int
     steps: np.ndarray
     values: np.ndarray
+    task: str = "task"
 
 
 def _read_scalar(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +54,8 @@ def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
             continue
         config = OmegaConf.load(config_path)
         steps, values = _read_scalar(scalar)
-        runs.append(Run(config.method.name, int(config.seed), steps, values))
+        task = OmegaConf.select(config, "env.name", default="task")
+        runs.append(Run(config.method.name, int(config.seed), steps, values, task))
     return runs
 
 
@@ -117,21 +127,117 @@ def plot_curves(runs: list[Run], metric: str, out: Path, title: str = "") -> Non
     plt.close(fig)
 
 
+def _by_task(runs: list[Run]) -> dict[str, list[Run]]:
+    tasks: dict[str, list[Run]] = {}
+    for run in runs:
+        tasks.setdefault(run.task, []).append(run)
+    return dict(sorted(tasks.items()))
+
+
+def _first_reach(steps: np.ndarray, values: np.ndarray, target: float) -> float:
+    hits = np.flatnonzero(values >= target)
+    return float(steps[hits[0]]) if hits.size else math.inf
+
+
+def baseline_table(runs: list[Run], baseline: str) -> str:
+    """Markdown, one table per task: each method's final mean +- std, the frames its mean curve takes to reach
+    the baseline's final mean, and that as a ratio to the frames the baseline itself took (below 1: faster).
+    Unequal seed counts and runs still in progress (curves cut to the frames all runs reached) are said."""
+    sections = []
+    for task, task_runs in _by_task(runs).items():
+        methods = _by_method(task_runs)
+        lines = [f"### {task}", ""]
+        if baseline not in methods:
+            lines.append(f"(no {baseline!r} runs: no baseline to compare with)")
+            sections.append("\n".join(lines))
+            continue
+        base_steps, base_mean, _ = mean_curve(methods[baseline])
+        target = float(base_mean[-1])
+        base_frames = _first_reach(base_steps, base_mean, target)
+        lines += [f"| method | seeds | frames | final (mean +- std) | frames to {baseline}'s final ({target:.2f}) | "
+                  f"ratio to {baseline} |", "|---|---|---|---|---|---|"]
+        notes = []
+        for method, group in sorted(methods.items()):
+            steps, mean, std = mean_curve(group)
+            frames = _first_reach(steps, mean, target)
+            reached = f"{frames:.0f}" if math.isfinite(frames) else "not reached"
+            ratio = f"{frames / base_frames:.2f}" if math.isfinite(frames) else "n/a"
+            lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} | "
+                         f"{reached} | {ratio} |")
+            longest = max(int(run.steps[-1]) for run in group)
+            behind = [run for run in group if int(run.steps[-1]) < longest]
+            if behind:
+                notes.append(f"{method}: {len(behind)} of {len(group)} runs still in progress or stopped early; "
+                             f"its curve is cut at {int(steps[-1])} frames, where all its runs are.")
+        counts = {method: len(group) for method, group in methods.items()}
+        if len(set(counts.values())) > 1:
+            notes.append("unequal numbers of seeds: " + ", ".join(f"{m} {n}" for m, n in sorted(counts.items())))
+        lines += [""] + [f"- {note}" for note in notes]
+        sections.append("\n".join(lines).rstrip())
+    return "\n\n".join(sections)
+
+
+def plot_panels(runs: list[Run], metric: str, out: Path) -> None:
+    """One panel per task, one curve (mean +- std across seeds) per method; PNG and PDF."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = _by_task(runs)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
+    for ax, (task, task_runs) in zip(axes[0], tasks.items()):
+        for method, group in sorted(_by_method(task_runs).items()):
+            steps, mean, std = mean_curve(group)
+            ax.plot(steps, mean, label=f"{method} ({len(group)})")
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.25)
+        ax.set_title(task)
+        ax.set_xlabel("frames")
+        ax.set_ylabel(metric)
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    for suffix in (".png", ".pdf"):
+        fig.savefig(out.with_suffix(suffix))
+    plt.close(fig)
+
+
+#: Diagnostics drawn when logged: the fractions with a higher value target per bound kind, the learned value.
+DIAGNOSTIC_FIGURES = {
+    "bound_fraction_return": "lower_bound/frac_return_bound_higher",
+    "bound_fraction_goal": "lower_bound/frac_goal_bound_higher",
+    "bound_fraction_any": "lower_bound/frac_bound_higher",
+    "learned_value": "train/q_value",
+}
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("sweep_dir", type=Path)
-    parser.add_argument("--metric", default="eval/return")
+    parser.add_argument("sweep_dir", type=Path, nargs="+", help="one or more sweep directories")
+    parser.add_argument("--metric", default="eval/return", help="e.g. eval/success_rate on goal tasks")
     parser.add_argument("--threshold", type=float, default=None)
+    parser.add_argument("--baseline", default=None, help="the method to compare with (default: her, else none)")
+    parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first sweep dir)")
     args = parser.parse_args(argv)
-    runs = load_runs(args.sweep_dir, args.metric)
+    runs = [run for sweep in args.sweep_dir for run in load_runs(sweep, args.metric)]
     if not runs:
-        raise SystemExit(f"No run under {args.sweep_dir} has logged {args.metric}.")
-    table = summary_table(runs, args.threshold)
-    out = args.sweep_dir / "learning_curves"
-    plot_curves(runs, args.metric, out, title=str(args.sweep_dir.resolve().name))
-    (args.sweep_dir / "summary.md").write_text(table + "\n")
+        raise SystemExit(f"No run under {', '.join(map(str, args.sweep_dir))} has logged {args.metric}.")
+    out_dir = args.out or args.sweep_dir[0]
+    out_dir.mkdir(parents=True, exist_ok=True)
+    methods = {run.method for run in runs}
+    baseline = args.baseline or ("her" if "her" in methods else "none")
+    table = summary_table(runs, args.threshold) + "\n\n" + baseline_table(runs, baseline)
+    out = out_dir / "learning_curves"
+    plot_curves(runs, args.metric, out, title=str(args.sweep_dir[0].resolve().name))
+    plot_panels(runs, args.metric, out_dir / "learning_curves_by_task")
+    figures = [out.with_suffix(".png"), (out_dir / "learning_curves_by_task").with_suffix(".png")]
+    for name, metric in DIAGNOSTIC_FIGURES.items():
+        logged = [run for sweep in args.sweep_dir for run in load_runs(sweep, metric)]
+        if logged:
+            plot_panels(logged, metric, out_dir / name)
+            figures.append((out_dir / name).with_suffix(".png"))
+    (out_dir / "summary.md").write_text(table + "\n")
     print(table)
-    print(f"\nplot: {out.with_suffix('.png')}, table: {args.sweep_dir / 'summary.md'}")
+    print(f"\nfigures: {', '.join(map(str, figures))}; table: {out_dir / 'summary.md'}")
 
 
 if __name__ == "__main__":
