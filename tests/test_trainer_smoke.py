@@ -94,3 +94,9 @@ def test_pendulum_lb_dr_bounds_truncated_episodes_with_the_env_reward_floor(tmp_
     assert cfg.method.reward_floor == cfg.env.reward_floor < 0
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["lower_bound/frac_bounded"] > 0  # the first 200-step episode was truncated and bounded
+
+
+def test_multi_async_collector_feeds_the_lower_bounded_buffer(tmp_path):
+    cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "collector=multi_async", *SMOKE)
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics

@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
-from torchrl.collectors import Collector, MultiSyncCollector
+from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule
@@ -86,7 +86,7 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _collector(cfg: DictConfig, algo: Algorithm, frames_done: int) -> Collector | MultiSyncCollector:
+def _collector(cfg: DictConfig, algo: Algorithm, frames_done: int):
     """The collector for the frames still to come (all of them, or what is left after a resume)."""
     kwargs = dict(
         policy=algo.exploration_policy,
@@ -97,12 +97,11 @@ def _collector(cfg: DictConfig, algo: Algorithm, frames_done: int) -> Collector 
     )
     if cfg.collector.kind == "single":
         collector = Collector(env_factory(cfg.env, cfg.collector.num_envs), **kwargs)
-    elif cfg.collector.kind == "multi_sync":
-        collector = MultiSyncCollector(
-            [env_factory(cfg.env, cfg.collector.num_envs)] * cfg.collector.num_workers, **kwargs
-        )
+    elif cfg.collector.kind in ("multi_sync", "multi_async"):
+        kind = MultiSyncCollector if cfg.collector.kind == "multi_sync" else MultiAsyncCollector
+        collector = kind([env_factory(cfg.env, cfg.collector.num_envs)] * cfg.collector.num_workers, **kwargs)
     else:
-        raise ValueError(f"Unknown collector kind {cfg.collector.kind!r}: single or multi_sync.")
+        raise ValueError(f"Unknown collector kind {cfg.collector.kind!r}: single, multi_sync or multi_async.")
     _reset_envs(collector, cfg.seed + frames_done)
     return collector
 
