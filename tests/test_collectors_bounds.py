@@ -55,3 +55,38 @@ def test_bounds_stay_exact_with_worker_processes(kind):
     assert sum(not math.isfinite(expected[k]) for k in keys) > 0  # and unfinished / truncated ones
     for key, value in zip(keys, got):
         assert value == pytest.approx(expected[key], abs=1e-4) or (value == expected[key] == -math.inf), key
+
+
+def test_bounds_stay_exact_with_two_local_ray_workers():
+    from torchrl_lb.collectors import ray_collector
+
+    make = env_factory(CARTPOLE)
+    collector = ray_collector(make, RandomPolicy(make().action_spec), num_collectors=2, frames_per_batch=50,
+                              total_frames=600, sync=False,
+                              ray_init_config={"num_cpus": 2, "include_dashboard": False, "log_to_driver": False})
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(5000))
+    rb.append_transform(DiscountedReturnToGo(GAMMA))
+    try:
+        for data in collector:
+            rb.extend(data.reshape(-1))
+    finally:
+        collector.shutdown()
+    stored = rb[:]
+    traj = stored["collector", "traj_ids"]
+    assert set((traj % 2).tolist()) == {0, 1}  # both workers delivered
+    expected = reference_bounds(stored)  # fails if two workers' episodes shared an id
+    keys = list(zip(traj.tolist(), stored["step_count"].reshape(-1).tolist()))
+    assert sum(math.isfinite(expected[k]) for k in keys) > 50
+    for key, value in zip(keys, stored[LOWER_BOUND_KEY].reshape(-1).tolist()):
+        assert value == pytest.approx(expected[key], abs=1e-4) or (value == expected[key] == -math.inf), key
+
+
+def test_unique_traj_ids_interleave_worker_id_spaces():
+    from tensordict import TensorDict
+
+    from torchrl_lb.collectors import UniqueTrajIds
+
+    data = TensorDict({"collector": {"traj_ids": torch.tensor([0, 0, 1, 2])}}, [4])
+    assert UniqueTrajIds(1, 3)(data.clone())["collector", "traj_ids"].tolist() == [1, 1, 4, 7]
+    with pytest.raises(ValueError):
+        UniqueTrajIds(3, 3)

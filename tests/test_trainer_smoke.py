@@ -100,3 +100,10 @@ def test_multi_async_collector_feeds_the_lower_bounded_buffer(tmp_path):
     cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "collector=multi_async", *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics
+
+
+def test_ray_collector_feeds_the_lower_bounded_buffer(tmp_path):
+    cfg = config("algo=dqn", "env=cartpole", "method=lb_dr", "collector=ray", "+collector.ray_init.num_cpus=2",
+                 *SMOKE)
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics

@@ -23,6 +23,7 @@ from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound
+from torchrl_lb.collectors import ray_collector
 from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.envs import atari
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
@@ -100,17 +101,27 @@ def _collector(cfg: DictConfig, algo: Algorithm, frames_done: int):
     elif cfg.collector.kind in ("multi_sync", "multi_async"):
         kind = MultiSyncCollector if cfg.collector.kind == "multi_sync" else MultiAsyncCollector
         collector = kind([env_factory(cfg.env, cfg.collector.num_envs)] * cfg.collector.num_workers, **kwargs)
+    elif cfg.collector.kind == "ray":
+        collector = ray_collector(
+            env_factory(cfg.env, cfg.collector.num_envs), num_collectors=cfg.collector.num_workers,
+            sync=cfg.collector.sync, ray_init_config=dict(cfg.collector.get("ray_init") or {}), **kwargs,
+        )
     else:
-        raise ValueError(f"Unknown collector kind {cfg.collector.kind!r}: single, multi_sync or multi_async.")
+        raise ValueError(f"Unknown collector kind {cfg.collector.kind!r}: single, multi_sync, multi_async or ray.")
     _reset_envs(collector, cfg.seed + frames_done)
     return collector
 
 
 def _reset_envs(collector, seed: int) -> None:
     """Reseeds and resets the collector's envs: how a run starts, and what every checkpoint does, so that a
-    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed)."""
-    collector.set_seed(seed)
-    collector.reset()
+    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed).
+
+    TorchRL's RayCollector has neither: its remote envs keep running (Ray runs are not reproducible anyway).
+    The bounds stay valid: episodes closed early at a checkpoint only lose their bound, and a later
+    termination bounds the rows that follow with their own return."""
+    if hasattr(collector, "reset"):
+        collector.set_seed(seed)
+        collector.reset()
 
 
 def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
