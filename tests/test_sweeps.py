@@ -50,3 +50,14 @@ def test_local_launcher_config_composes():
         cfg = compose(config_name="config", overrides=["hydra/launcher=local"], return_hydra_config=True)
     assert cfg.hydra.launcher._target_ == "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"
     assert cfg.hydra.launcher.n_jobs == 2
+
+
+def test_ray_launcher_config_composes():
+    """Composes without the plugin (written out in full); launching needs hydra-ray-launcher installed."""
+    with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["hydra/launcher=ray_cluster",
+                                                       "hydra.launcher.ray.init.address=head:6379"],
+                      return_hydra_config=True)
+    launcher = cfg.hydra.launcher
+    assert launcher._target_ == "hydra_plugins.hydra_ray_launcher.ray_launcher.RayLauncher"
+    assert launcher.ray.init.address == "head:6379" and launcher.ray.remote.num_cpus == 1
