@@ -35,11 +35,8 @@ def reference_bounds(stored) -> dict[tuple[int, int], float]:
     return expected
 
 
-@pytest.mark.parametrize("kind", [MultiSyncCollector, MultiAsyncCollector])
-def test_bounds_stay_exact_with_worker_processes(kind):
-    make = env_factory(CARTPOLE)
-    spec_env = make()
-    collector = kind([make, make], RandomPolicy(spec_env.action_spec), frames_per_batch=50, total_frames=1000)
+def collect_into_bounded_buffer(collector):
+    """Every row the collector yields, written through DiscountedReturnToGo; the stored rows."""
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(5000))
     rb.append_transform(DiscountedReturnToGo(GAMMA))
     try:
@@ -47,14 +44,23 @@ def test_bounds_stay_exact_with_worker_processes(kind):
             rb.extend(data.reshape(-1))
     finally:
         collector.shutdown()
-    stored = rb[:]
-    expected = reference_bounds(stored)
-    got = stored[LOWER_BOUND_KEY].reshape(-1).tolist()
+    return rb[:]
+
+
+def assert_bounds_exact(stored, min_bounded: int) -> None:
+    expected = reference_bounds(stored)  # fails if two workers' episodes shared an id
     keys = list(zip(stored["collector", "traj_ids"].tolist(), stored["step_count"].reshape(-1).tolist()))
-    assert sum(math.isfinite(expected[k]) for k in keys) > 100  # many terminated episodes, bounded
+    assert sum(math.isfinite(expected[k]) for k in keys) > min_bounded  # many terminated episodes, bounded
     assert sum(not math.isfinite(expected[k]) for k in keys) > 0  # and unfinished / truncated ones
-    for key, value in zip(keys, got):
+    for key, value in zip(keys, stored[LOWER_BOUND_KEY].reshape(-1).tolist()):
         assert value == pytest.approx(expected[key], abs=1e-4) or (value == expected[key] == -math.inf), key
+
+
+@pytest.mark.parametrize("kind", [MultiSyncCollector, MultiAsyncCollector])
+def test_bounds_stay_exact_with_worker_processes(kind):
+    make = env_factory(CARTPOLE)
+    collector = kind([make, make], RandomPolicy(make().action_spec), frames_per_batch=50, total_frames=1000)
+    assert_bounds_exact(collect_into_bounded_buffer(collector), min_bounded=100)
 
 
 def test_bounds_stay_exact_with_two_local_ray_workers():
@@ -64,21 +70,9 @@ def test_bounds_stay_exact_with_two_local_ray_workers():
     collector = ray_collector(make, RandomPolicy(make().action_spec), num_collectors=2, frames_per_batch=50,
                               total_frames=600, sync=False,
                               ray_init_config={"num_cpus": 2, "include_dashboard": False, "log_to_driver": False})
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(5000))
-    rb.append_transform(DiscountedReturnToGo(GAMMA))
-    try:
-        for data in collector:
-            rb.extend(data.reshape(-1))
-    finally:
-        collector.shutdown()
-    stored = rb[:]
-    traj = stored["collector", "traj_ids"]
-    assert set((traj % 2).tolist()) == {0, 1}  # both workers delivered
-    expected = reference_bounds(stored)  # fails if two workers' episodes shared an id
-    keys = list(zip(traj.tolist(), stored["step_count"].reshape(-1).tolist()))
-    assert sum(math.isfinite(expected[k]) for k in keys) > 50
-    for key, value in zip(keys, stored[LOWER_BOUND_KEY].reshape(-1).tolist()):
-        assert value == pytest.approx(expected[key], abs=1e-4) or (value == expected[key] == -math.inf), key
+    stored = collect_into_bounded_buffer(collector)
+    assert set((stored["collector", "traj_ids"] % 2).tolist()) == {0, 1}  # both workers delivered
+    assert_bounds_exact(stored, min_bounded=50)
 
 
 def test_unique_traj_ids_interleave_worker_id_spaces():
