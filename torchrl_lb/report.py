@@ -67,11 +67,16 @@ def mean_curve(runs: list[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return steps, values.mean(0), values.std(0)
 
 
-def _by_method(runs: list[Run]) -> dict[str, list[Run]]:
-    methods: dict[str, list[Run]] = {}
+def _group(runs: list[Run], attribute: str) -> dict[str, list[Run]]:
+    """Runs by ``attribute`` (``"method"`` or ``"task"``), sorted by its value."""
+    groups: dict[str, list[Run]] = {}
     for run in runs:
-        methods.setdefault(run.method, []).append(run)
-    return methods
+        groups.setdefault(getattr(run, attribute), []).append(run)
+    return dict(sorted(groups.items()))
+
+
+def _by_method(runs: list[Run]) -> dict[str, list[Run]]:
+    return _group(runs, "method")
 
 
 def frames_to_threshold(run: Run, threshold: float) -> float:
@@ -128,10 +133,7 @@ def plot_curves(runs: list[Run], metric: str, out: Path, title: str = "") -> Non
 
 
 def _by_task(runs: list[Run]) -> dict[str, list[Run]]:
-    tasks: dict[str, list[Run]] = {}
-    for run in runs:
-        tasks.setdefault(run.task, []).append(run)
-    return dict(sorted(tasks.items()))
+    return _group(runs, "task")
 
 
 def _first_reach(steps: np.ndarray, values: np.ndarray, target: float) -> float:

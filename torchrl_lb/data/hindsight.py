@@ -276,24 +276,22 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         if not (torch.equal(stored[EPISODE_KEY][goal_rows], data[EPISODE_KEY].reshape(-1)[her])
                 and torch.equal(stored[STEP_KEY][goal_rows], expected_step)):
             raise RuntimeError("Hindsight goal lookup left its episode: the storage was changed outside extend().")
-        next_achieved = stored["next", *_as_tuple(self.achieved_goal_key)]
+        next_achieved_key = unravel_key(("next", self.achieved_goal_key))
+        next_achieved = stored[next_achieved_key]
         goal = next_achieved[goal_rows]
-        flat = data  # a 1-D sample
-        achieved = flat["next", *_as_tuple(self.achieved_goal_key)][her]
-        reward = self.reward_fn(achieved, goal).reshape(num_her).to(flat[self.reward_key].dtype)
-        for key in (self.goal_key, ("next", *_as_tuple(self.goal_key))):
-            values = flat[key].clone()
-            values[her] = goal.to(values.dtype)
-            flat.set(key, values)
-        _set_rows(flat, self.reward_key, her, reward)
+        achieved = data[next_achieved_key][her]
+        reward = self.reward_fn(achieved, goal).reshape(num_her)
+        for key in (self.goal_key, unravel_key(("next", self.goal_key))):
+            _set_rows(data, key, her, goal)
+        _set_rows(data, self.reward_key, her, reward)
         if self.episodic:
             reached = reward == self.success_reward
-            truncated = flat[self.truncated_key].reshape(-1)[her] & ~reached if self.truncated_key in flat.keys(True) \
-                else torch.zeros_like(reached)
-            _set_rows(flat, self.terminated_key, her, reached)
-            if self.truncated_key in flat.keys(True):
-                _set_rows(flat, self.truncated_key, her, truncated)
-            _set_rows(flat, self.done_key, her, reached | truncated)
+            truncated = torch.zeros_like(reached)
+            if self.truncated_key in data.keys(True):
+                truncated = data[self.truncated_key].reshape(-1)[her] & ~reached
+                _set_rows(data, self.truncated_key, her, truncated)
+            _set_rows(data, self.terminated_key, her, reached)
+            _set_rows(data, self.done_key, her, reached | truncated)
         if self.goal_bound:
             steps = self._first_reach(stored, next_achieved, index[her], offset, goal) if self.tight else offset
             bound = goal_distance_bound(steps, self.gamma, self.rewards)
@@ -302,9 +300,9 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             bound = torch.full((num_her,), -torch.inf, device=device)
             kind[her] = BOUND_KIND_NONE
         if not has_bound:  # shaped like the reward, as DiscountedReturnToGo writes it
-            flat.set(self.bound_key, torch.full_like(flat[self.reward_key], -torch.inf, dtype=torch.float32))
-        _set_rows(flat, self.bound_key, her, bound)
-        flat.set(self.bound_kind_key, kind)
+            data.set(self.bound_key, torch.full_like(data[self.reward_key], -torch.inf, dtype=torch.float32))
+        _set_rows(data, self.bound_key, her, bound)
+        data.set(self.bound_kind_key, kind)
 
     def _first_reach(self, stored, next_achieved, rows: torch.Tensor, offset: torch.Tensor, goal: torch.Tensor):
         """The first ``k`` in ``1..d`` at which the stored trajectory's achieved goal already earns the success
@@ -371,12 +369,8 @@ def _last_before_reset(traj_of_row: torch.Tensor, init: torch.Tensor) -> torch.T
     return ends
 
 
-def _as_tuple(key: NestedKey) -> tuple:
-    return key if isinstance(key, tuple) else (key,)
-
-
-def _set_rows(flat: TensorDictBase, key: NestedKey, rows: torch.Tensor, values: torch.Tensor) -> None:
-    """Writes ``values`` into ``flat[key]`` at ``rows``, keeping the stored shape and dtype."""
-    current = flat[key].clone()
+def _set_rows(data: TensorDictBase, key: NestedKey, rows: torch.Tensor, values: torch.Tensor) -> None:
+    """Writes ``values`` into ``data[key]`` (a 1-D batch) at ``rows``, keeping the stored shape and dtype."""
+    current = data[key].clone()
     current.reshape(current.shape[0], -1)[rows] = values.reshape(rows.numel(), -1).to(current.dtype)
-    flat.set(key, current)
+    data.set(key, current)
