@@ -14,7 +14,7 @@ from torchrl.objectives.value import TD0Estimator
 from torchrl_lb._keys import LOWER_BOUND_KEY
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
 
-__all__ = ["lower_bound", "SUPPORTED_LOSSES"]
+__all__ = ["lower_bound", "install_estimator", "SUPPORTED_LOSSES"]
 
 #: Losses whose critic target goes through ``value_estimator.value_estimate`` (checked on TorchRL 0.14).
 SUPPORTED_LOSSES = (DQNLoss, DDPGLoss, TD3Loss, SACLoss, DiscreteSACLoss)
@@ -78,16 +78,30 @@ def lower_bound(
     transforms = list(_transforms_of(bounds))
     _check_discounts(gamma, transforms)
     bound_key = _bound_key(bound_key, transforms)
-    estimator = LowerBoundedTDEstimator(
-        gamma=gamma,
+    install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, keys={"lower_bound": bound_key})
+    return loss
+
+
+def install_estimator(loss: LossModule, estimator_class: type[TD0Estimator], *, keys: dict | None = None,
+                      **kwargs) -> LossModule:
+    """Replaces ``loss``'s TD(0) estimator by an ``estimator_class`` (a :class:`TD0Estimator` subclass) built with
+    ``kwargs``, keeping the discount, the value-network wiring, the settings and the tensor keys of the one it
+    replaces (the pitfalls of ``make_value_estimator`` with an instance, REFERENCE section 2). ``keys`` sets the
+    new estimator's extra keys."""
+    current = loss.value_estimator
+    if type(current) is not TD0Estimator and not isinstance(current, estimator_class):
+        raise TypeError(
+            f"{estimator_class.__name__} replaces a TD(0) estimator, but {type(loss).__name__} uses "
+            f"{type(current).__name__}. Use loss.make_value_estimator(ValueEstimators.TD0, ...) first."
+        )
+    estimator = estimator_class(
+        gamma=float(current.gamma),
         value_network=current.value_network,
-        alpha=alpha,
         device=current._device,
         **{name: getattr(current, name) for name in _ESTIMATOR_SETTINGS},
+        **kwargs,
     )
-    keys = asdict(current.tensor_keys)
-    keys["lower_bound"] = bound_key
-    estimator.set_keys(**keys)
+    estimator.set_keys(**{**asdict(current.tensor_keys), **(keys or {})})
     loss.make_value_estimator(estimator)
     return loss
 

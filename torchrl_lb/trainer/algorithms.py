@@ -37,6 +37,7 @@ from torchrl.objectives import (
 )
 from torchrl.objectives.utils import TargetNetUpdater
 
+from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY
 from torchrl_lb.trainer.envs import is_discrete
 from torchrl_lb.trainer.normalization import ConcatInputs, NatureCNN, RunningNorm
 
@@ -68,19 +69,38 @@ class Algorithm:
         actions = self.policy(batch.select(*self.policy.in_keys).clone())["action"]
         return self.action_l2 * (actions / self.action_scale).square().mean()
 
+    # The target policy's log pi(a | s) of the stored actions (Retrace's traces), or None for deterministic
+    # continuous actors, whose density at a stored action is 0 (their Retrace would be the one-step target).
+    log_prob: Callable[[TensorDictBase], torch.Tensor] | None = None
+    # log mu of the random actions taken before learning starts (uniform), for Retrace; None if not recorded.
+    random_log_prob: float | None = None
+
     @torch.no_grad()
     def q_value(self, batch: TensorDictBase) -> torch.Tensor:
         """The learned Q(s, a) of the batch's actions (first critic), as the paper's learned-value plots use."""
+        return self.taken_values(batch)[0]
+
+    def taken_values(self, batch: TensorDictBase, *, target: bool = False) -> torch.Tensor:
+        """``Q(s, a)`` of the batch's stored actions, ``[num_critics, N]``: of the online critics (differentiable,
+        for the value penalties of ``opt_tight`` and ``q_lb``) or of the target ones (``target=True``)."""
         loss = self.loss
         if hasattr(loss, "qvalue_network_params"):
-            network, params = loss.qvalue_network, loss.qvalue_network_params[0]
+            network = loss.qvalue_network
+            params = loss.target_qvalue_network_params if target else loss.qvalue_network_params
+            critics = [params[index] for index in range(params.batch_size[0])]
         else:
-            network, params = loss.value_network, loss.value_network_params
-        with params.to_module(network):
-            out = network(batch.select(*network.in_keys).clone())
-        if "state_action_value" in out.keys():
-            return out["state_action_value"].squeeze(-1)
-        return (out["action_value"] * batch["action"]).sum(-1)  # discrete: one-hot actions
+            network = loss.value_network
+            critics = [loss.target_value_network_params if target else loss.value_network_params]
+        inputs = batch.select(*network.in_keys)
+        values = []
+        for critic in critics:  # one or two critics
+            with critic.to_module(network):
+                out = network(inputs.clone())
+            if "state_action_value" in out.keys():
+                values.append(out["state_action_value"].squeeze(-1))
+            else:  # discrete: one-hot actions
+                values.append((out["action_value"] * batch["action"]).sum(-1))
+        return torch.stack(values)
 
 
 def _mlp(inputs: int, outputs: int, cfg: DictConfig) -> nn.Module:
@@ -144,6 +164,35 @@ def _dqn(cfg: DictConfig, env: EnvBase) -> Algorithm:
         target_updater=HardUpdate(loss, value_network_update_interval=cfg.target_update_interval),
         anneal=greedy.step,
         normalizer=inputs.norm,
+        log_prob=_greedy_log_prob(actor),
+    )
+
+
+def _greedy_log_prob(actor: QValueActor) -> Callable[[TensorDictBase], torch.Tensor]:
+    """``log pi(a | s)`` of the greedy policy: 0 for the greedy action, ``-inf`` for the others."""
+    def log_prob(batch: TensorDictBase) -> torch.Tensor:
+        greedy = actor(batch.select(*actor.in_keys).clone())["action"]
+        return torch.where((greedy * batch["action"]).sum(-1) > 0.5, 0.0, -torch.inf)
+    return log_prob
+
+
+def _actor_log_prob(actor: ProbabilisticActor) -> Callable[[TensorDictBase], torch.Tensor]:
+    """``log pi(a | s)`` of a stochastic actor at the stored actions."""
+    def log_prob(batch: TensorDictBase) -> torch.Tensor:
+        return actor.get_dist(batch.select(*actor.in_keys).clone()).log_prob(batch["action"])
+    return log_prob
+
+
+def _collecting_actor(actor: ProbabilisticActor, env: EnvBase, record_behaviour: bool) -> ProbabilisticActor:
+    """The actor that collects: itself, or (for Retrace) the same networks also writing ``log mu(a | s)`` of the
+    action they sample under :data:`~torchrl_lb.objectives.retrace.BEHAVIOUR_LOG_PROB_KEY`."""
+    if not record_behaviour:
+        return actor
+    return ProbabilisticActor(
+        actor.module[0], in_keys=actor.module[1].in_keys, spec=env.action_spec,
+        distribution_class=actor.module[1].distribution_class,
+        distribution_kwargs=actor.module[1].distribution_kwargs, return_log_prob=True,
+        log_prob_key=BEHAVIOUR_LOG_PROB_KEY,
     )
 
 
@@ -196,7 +245,7 @@ def _td3(cfg: DictConfig, env: EnvBase) -> Algorithm:
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
-def _sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
+def _sac(cfg: DictConfig, env: EnvBase, record_behaviour: bool = False) -> Algorithm:
     inputs, act_dim = _Inputs(cfg, env), _action_dim(env)
     module = TensorDictModule(
         nn.Sequential(inputs.net(2 * act_dim, cfg), NormalParamExtractor()), inputs.keys, ["loc", "scale"]
@@ -211,7 +260,10 @@ def _sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
         alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
     )
     loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm)
+    low, high = env.action_spec.space.low, env.action_spec.space.high
+    return Algorithm(loss, actor, _collecting_actor(actor, env, record_behaviour), _soft_update(cfg, loss), _no_anneal,
+                     normalizer=inputs.norm, log_prob=_actor_log_prob(actor),
+                     random_log_prob=-float(torch.log(high - low).sum()))
 
 
 def spread_entropy(num_actions: int, spread: float) -> float:
@@ -228,7 +280,7 @@ def _target_entropy(cfg: DictConfig, num_actions: int) -> str | float:
     return "auto" if spread is None else spread_entropy(num_actions, spread)
 
 
-def _discrete_sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
+def _discrete_sac(cfg: DictConfig, env: EnvBase, record_behaviour: bool = False) -> Algorithm:
     inputs, num_actions = _Inputs(cfg, env), _action_dim(env)
     actor = ProbabilisticActor(
         TensorDictModule(inputs.net(num_actions, cfg), inputs.keys, ["logits"]), in_keys=["logits"],
@@ -240,7 +292,9 @@ def _discrete_sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
         target_entropy_weight=cfg.target_entropy_weight, target_entropy=_target_entropy(cfg, num_actions),
     )
     loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm)
+    return Algorithm(loss, actor, _collecting_actor(actor, env, record_behaviour), _soft_update(cfg, loss), _no_anneal,
+                     normalizer=inputs.norm, log_prob=_actor_log_prob(actor),
+                     random_log_prob=-math.log(num_actions))
 
 
 #: name -> (builder, whether it needs discrete actions)
@@ -253,12 +307,17 @@ ALGORITHMS: dict[str, tuple[Callable[[DictConfig, EnvBase], Algorithm], bool]] =
 }
 
 
-def build_algorithm(cfg: DictConfig, env: EnvBase) -> Algorithm:
-    """The algorithm ``cfg.name`` for ``env``; a clear error for an action space it cannot handle."""
+def build_algorithm(cfg: DictConfig, env: EnvBase, *, record_behaviour: bool = False) -> Algorithm:
+    """The algorithm ``cfg.name`` for ``env``; a clear error for an action space it cannot handle.
+
+    ``record_behaviour``: stochastic collecting actors also store the log-probability of each action they take
+    (Retrace's ``mu``); the others need none (a greedy target policy's traces do not depend on ``mu``)."""
     if cfg.name not in ALGORITHMS:
         raise ValueError(f"Unknown algorithm {cfg.name!r}; known: {sorted(ALGORITHMS)}.")
     builder, discrete = ALGORITHMS[cfg.name]
     if discrete != is_discrete(env):
         kind = "discrete" if discrete else "continuous"
         raise ValueError(f"algo={cfg.name} needs {kind} actions, but this env's actions are not {kind}.")
+    if cfg.name in ("sac", "discrete_sac"):
+        return builder(cfg, env, record_behaviour)
     return builder(cfg, env)

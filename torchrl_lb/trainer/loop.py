@@ -1,8 +1,8 @@
 """The training loop: collect, write to the lower-bounded replay buffer, update, evaluate, log.
 
-One loop serves every algorithm (see :mod:`torchrl_lb.trainer.algorithms`) and every method (``none`` is the
-baseline; ``lb_dr`` adds :class:`~torchrl_lb.DiscountedReturnToGo` to the buffer and
-:func:`~torchrl_lb.lower_bound` to the loss).
+One loop serves every algorithm (see :mod:`torchrl_lb.trainer.algorithms`) and every method (see
+:mod:`torchrl_lb.trainer.methods`: ``none`` is the baseline; ``lb_dr`` adds
+:class:`~torchrl_lb.DiscountedReturnToGo` to the buffer and :func:`~torchrl_lb.lower_bound` to the loss).
 """
 from __future__ import annotations
 
@@ -16,43 +16,31 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule
 from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
-from torchrl_lb import DiscountedReturnToGo, lower_bound
 from torchrl_lb.collectors import ray_collector
-from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.envs import atari
-from torchrl_lb.transforms.frames import StoreNextFrameOnly
 from torchrl_lb.trainer.algorithms import Algorithm, build_algorithm
 from torchrl_lb.trainer.checkpoint import latest_checkpoint, load_checkpoint, rng_state, save_checkpoint, set_rng_state
-from torchrl_lb.trainer.envs import env_factory, goal_reward_fn
+from torchrl_lb.trainer.envs import env_factory
+from torchrl_lb.trainer.methods import (
+    METHODS,
+    check_method,
+    cut_episodes,
+    fill_behaviour_log_prob,
+    install_method,
+    replay_buffer,
+)
 
 __all__ = ["train", "check_config"]
 
-#: Methods: whether each needs a goal-conditioned env (hindsight relabelling).
-METHODS = {"none": False, "lb_dr": False, "her": True, "lb_gd": True, "lb_dr_gd": True}
-#: Methods that bound the target (the loss gets a LowerBoundedTDEstimator).
-BOUNDED = {"lb_dr", "lb_gd", "lb_dr_gd"}
-#: Methods that store the return-to-go bound.
-RETURN_BOUND = {"lb_dr", "lb_dr_gd"}
-
-
 def check_config(cfg: DictConfig) -> None:
     """Refuses impossible combinations before anything is built or trained."""
-    if cfg.method.name not in METHODS:
-        raise ValueError(f"Unknown method {cfg.method.name!r}; known: {sorted(METHODS)}.")
-    if METHODS[cfg.method.name] and not cfg.env.get("goal_env", False):
-        raise ValueError(f"method={cfg.method.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
-    if cfg.method.name in ("lb_gd", "lb_dr_gd") and not cfg.env.get("episodic", False):
-        raise ValueError(f"method={cfg.method.name} needs an episodic goal env (env.episodic=true): the goal bound "
-                         "assumes the episode ends when the goal is reached.")
+    check_method(cfg)
     _check_deterministic(cfg)
-    if cfg.method.name in BOUNDED and not 0.0 <= cfg.method.alpha <= 1.0:
-        raise ValueError(f"method.alpha must be in [0, 1], got {cfg.method.alpha}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
 
@@ -60,7 +48,8 @@ def check_config(cfg: DictConfig) -> None:
 def _check_deterministic(cfg: DictConfig) -> None:
     """Empirical returns lower-bound the optimal value only in deterministic envs: refuse lb-DR on a stochastic
     one (sticky actions, or ``env.stochastic``) unless ``alpha < 1`` or ``method.allow_stochastic``."""
-    if cfg.method.name not in RETURN_BOUND or cfg.method.alpha < 1.0 or cfg.method.get("allow_stochastic", False):
+    if (not METHODS[cfg.method.name].return_bound or cfg.method.get("alpha", 1.0) < 1.0
+            or cfg.method.get("allow_stochastic", False)):
         return
     reason = "env.stochastic is set" if cfg.env.get("stochastic", False) else None
     if cfg.env.get("kind") == "atari":
@@ -124,40 +113,12 @@ def _reset_envs(collector, seed: int) -> None:
         collector.reset()
 
 
-def _replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
-    """The buffer: with hindsight relabelling for the goal methods, with the return-to-go bound for lb-DR."""
-    kwargs = dict(storage=_storage(cfg), batch_size=cfg.algo.batch_size)
-    if METHODS[cfg.method.name]:
-        rb = HindsightReplayBuffer(
-            goal_reward_fn(cfg.env), cfg.algo.gamma, her_ratio=cfg.method.her_ratio,
-            goal_bound=cfg.method.name in ("lb_gd", "lb_dr_gd"), tight=cfg.method.get("tight", False),
-            episodic=cfg.env.get("episodic", True), **kwargs,
-        )
-    else:
-        rb = TensorDictReplayBuffer(**kwargs)
-    if cfg.env.get("kind") == "atari":
-        rb.append_transform(StoreNextFrameOnly())  # each stacked observation stored once
-    if cfg.method.name in RETURN_BOUND:
-        terminated = cfg.env.get("terminated_key") or "terminated"  # Atari: a life loss ends the return
-        rb.append_transform(DiscountedReturnToGo(
-            cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
-        ))
-    return rb
-
-
-def _storage(cfg: DictConfig):
-    if cfg.buffer.storage == "tensor":
-        return LazyTensorStorage(cfg.algo.buffer_size)
-    if cfg.buffer.storage == "memmap":
-        return LazyMemmapStorage(cfg.algo.buffer_size, scratch_dir=cfg.buffer.scratch_dir)
-    raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {cfg.buffer.storage!r}.")
-
-
-def _use_end_of_life(algo: Algorithm, env_cfg: DictConfig) -> None:
-    """Trains with ``env.terminated_key`` (Atari: end-of-life) as the termination of the TD target."""
+def _use_end_of_life(algo: Algorithm, env_cfg: DictConfig, sequences: bool) -> None:
+    """Trains with ``env.terminated_key`` (Atari: end-of-life) as the termination of the TD target. Multi-step
+    targets on sub-trajectories keep ``done`` too, where the sampler marks the end of each slice."""
     key = env_cfg.get("terminated_key")
     if key:
-        algo.loss.set_keys(done=key, terminated=key)
+        algo.loss.set_keys(terminated=key) if sequences else algo.loss.set_keys(done=key, terminated=key)
 
 
 def _logger(cfg: DictConfig, run_dir: Path) -> Logger:
@@ -225,7 +186,8 @@ def evaluate(policy, env: EnvBase, episodes: int, max_steps: int) -> dict[str, f
     return metrics
 
 
-def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report: bool, update_target: bool):
+def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, extra_losses: dict, *, report: bool,
+            update_target: bool):
     """One gradient step (and a target update if ``update_target``); with ``report``, also the metrics of this
     update (done once per iteration, since only the last update's are logged and the learned-Q readout costs a
     forward pass)."""
@@ -233,6 +195,8 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report:
     extra = algo.extra_loss(batch)
     if extra is not None:
         losses["loss_action_l2"] = extra
+    for name, term in extra_losses.items():  # the method's (optimality tightening, q_lb)
+        losses[name] = term(batch)
     total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
     optimizer.zero_grad(set_to_none=True)
     total.backward()
@@ -243,8 +207,10 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, *, report:
         return {}
     metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
     metrics["train/q_value"] = float(algo.q_value(batch).mean())
-    for key, value in getattr(algo.loss.value_estimator, "diagnostics", {}).items():
-        metrics[f"lower_bound/{key}"] = float(value)
+    estimator = algo.loss.value_estimator
+    prefix = getattr(estimator, "diagnostics_prefix", "lower_bound")
+    for key, value in getattr(estimator, "diagnostics", {}).items():
+        metrics[f"{prefix}/{key}"] = float(value)
     return metrics
 
 
@@ -269,13 +235,13 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         torch.set_num_threads(int(cfg.num_threads))
     _seed_everything(cfg.seed)
 
+    method = METHODS[cfg.method.name]
     spec_env = env_factory(cfg.env)()
-    algo = build_algorithm(cfg.algo, spec_env)
+    algo = build_algorithm(cfg.algo, spec_env, record_behaviour=cfg.method.name == "retrace")
     spec_env.close()
-    _use_end_of_life(algo, cfg.env)
-    rb = _replay_buffer(cfg)
-    if cfg.method.name in BOUNDED:
-        lower_bound(algo.loss, rb, alpha=cfg.method.alpha)
+    _use_end_of_life(algo, cfg.env, method.sequences)
+    rb = replay_buffer(cfg)
+    extra_losses = install_method(cfg, algo, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
                 "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
@@ -290,7 +256,6 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     logger = _logger(cfg, run_dir)
     if restored is not None:
         set_rng_state(restored["rng"])  # last: building the collector draws random numbers
-    bounds = next((t for t in rb.transform if isinstance(t, DiscountedReturnToGo)), None)
 
     metrics = {}
     start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
@@ -301,7 +266,9 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     target_every = cfg.algo.get("target_update_every", 1)
     for data in collector:
         algo.observe(data)
-        rb.extend(data.reshape(-1))
+        if cfg.method.name == "retrace":
+            fill_behaviour_log_prob(algo, data)
+        rb.extend(data if method.multi_step else data.reshape(-1))  # MultiStepTransform needs the time dim
         frames = counters["frames"] = counters["frames"] + data.numel()
         algo.anneal(data.numel())
         metrics = {"frames": frames}
@@ -312,7 +279,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
             for update in range(cfg.algo.updates_per_batch):
                 last = update == cfg.algo.updates_per_batch - 1
                 counters["updates"] += 1
-                metrics.update(_update(algo, optimizer, rb.sample(), report=last,
+                metrics.update(_update(algo, optimizer, rb.sample(), extra_losses, report=last,
                                        update_target=counters["updates"] % target_every == 0))
             collector.update_policy_weights_()
         elapsed = time.perf_counter() - start
@@ -329,10 +296,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
         if frames >= counters["next_checkpoint"] and frames < cfg.total_frames:
             counters["next_checkpoint"] += cfg.checkpoint.every_frames
-            if isinstance(rb, HindsightReplayBuffer):
-                rb.end_episodes()  # the reset below cuts every episode: store the held-back rows now
-            if bounds is not None:
-                bounds.end_episodes()
+            cut_episodes(rb)  # the reset below cuts every episode: store or close what the buffer holds back
             _reset_envs(collector, cfg.seed + frames)
             _save(cfg, run_dir, algo, optimizer, rb, counters)
     progress.close()
