@@ -31,7 +31,7 @@ from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimat
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 from torchrl_lb.trainer.algorithms import Algorithm
 from torchrl_lb.trainer.envs import goal_reward_fn
-from torchrl_lb.transforms import FlattenBatch
+from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, multi_step_transforms
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
 
 __all__ = ["Method", "METHODS", "check_method", "replay_buffer", "install_method", "cut_episodes",
@@ -130,8 +130,8 @@ def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
             cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
         ))
     if method.multi_step:  # written first (a Compose inverts in reverse): n-step rows, then flattened
-        rb.append_transform(FlattenBatch())
-        rb.append_transform(MultiStepTransform(cfg.method.n_steps, cfg.algo.gamma))
+        for transform in multi_step_transforms(cfg.method.n_steps, cfg.algo.gamma):
+            rb.append_transform(transform)
     return rb
 
 
@@ -146,6 +146,8 @@ def _storage(cfg: DictConfig):
 def install_method(cfg: DictConfig, algo: Algorithm, rb: TensorDictReplayBuffer) -> dict[str, ExtraLoss]:
     """Changes ``algo.loss``'s target as the method needs; returns the extra loss terms it adds, by name."""
     name, method_cfg, loss = cfg.method.name, cfg.method, algo.loss
+    if METHODS[name].multi_step:  # is the n-step next observation terminal (not the row's own flag)
+        loss.set_keys(terminated=N_STEP_TERMINATED_KEY)
     if METHODS[name].target_bound:
         lower_bound(loss, rb, alpha=method_cfg.alpha)
     if name == "td_lambda":

@@ -1,0 +1,59 @@
+"""What TorchRL's :class:`~torchrl.envs.MultiStepTransform` needs around it in a 1-D replay buffer.
+
+* :class:`FlattenBatch`: MultiStep works along the time dim of ``[N, T]`` batches and hands on ``[N, T - n]``
+  on its first call and ``[N, T]`` later; a 1-D storage of transitions needs flat rows.
+* :class:`KeepNextTermination`: MultiStep replaces a row's next observation by the one ``k <= n`` steps later
+  but leaves the row's own ``terminated`` flag, so the ``n - 1`` rows before a termination would bootstrap from
+  the terminal observation. A copy of the flag under another ``"next"`` key is gathered like the observation,
+  and says whether the n-step next observation is terminal; the loss reads it as its ``terminated`` key.
+
+For a buffer, :func:`multi_step_transforms` gives the three in the order to append them.
+"""
+from __future__ import annotations
+
+from tensordict import NestedKey, TensorDictBase
+from torchrl.envs import MultiStepTransform
+from torchrl.envs.transforms import Transform
+
+__all__ = ["FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY", "multi_step_transforms"]
+
+#: Under ``"next"``: whether the (n-step) next observation of a row is terminal.
+N_STEP_TERMINATED_KEY = "n_step_terminated"
+
+
+class FlattenBatch(Transform):
+    """Replay-buffer transform: writes a ``[N, T]`` batch as ``N * T`` rows (env-major, each env's rows in time
+    order). Place it before the MultiStep transform in the buffer's list (a ``Compose`` inverts in reverse)."""
+
+    def __init__(self) -> None:
+        super().__init__(in_keys=[], out_keys=[])
+
+    def _inv_call(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
+        return None if tensordict is None else tensordict.reshape(-1)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return tensordict
+
+
+class KeepNextTermination(Transform):
+    """Replay-buffer transform, written before MultiStep: copies ``("next", terminated_key)`` to
+    ``("next", out_key)``, which MultiStep then gathers from the row whose next observation it uses."""
+
+    def __init__(self, terminated_key: str = "terminated", out_key: str = N_STEP_TERMINATED_KEY) -> None:
+        super().__init__(in_keys=[], out_keys=[])
+        self.terminated_key, self.out_key = terminated_key, out_key
+
+    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set(("next", self.out_key), tensordict.get(("next", self.terminated_key)).clone())
+        return tensordict
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return tensordict
+
+
+def multi_step_transforms(n_steps: int, gamma: float, terminated_key: NestedKey = "terminated") -> list[Transform]:
+    """``[FlattenBatch, MultiStepTransform, KeepNextTermination]``: append them in this order (they run in
+    reverse on writes), after any transform that must see the one-step rows (e.g.
+    :class:`~torchrl_lb.DiscountedReturnToGo`), and set the loss's ``terminated`` key to
+    :data:`N_STEP_TERMINATED_KEY`."""
+    return [FlattenBatch(), MultiStepTransform(n_steps, gamma), KeepNextTermination(terminated_key)]
