@@ -98,3 +98,26 @@ def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_p
         after = {step: value for step, value in values.items() if step > 500}
         assert after, name
         assert {step: got[name].get(step) for step in after} == after, name
+
+
+@pytest.mark.parametrize("method,algo,env", [("nstep_lb_dr", "dqn", "mountaincar"), ("retrace", "sac", "pendulum"),
+                                             ("opt_tight", "dqn", "cartpole")])
+def test_related_methods_resume_exactly(method, algo, env, tmp_path):
+    """n-step rows held back by MultiStepTransform (dropped at each checkpoint's reset), sub-trajectory
+    sampling and stored behaviour log-probabilities all resume to the uninterrupted run's metrics."""
+    import shutil
+
+    run = [f"algo={algo}", f"env={env}", f"method={method}", *SMOKE[1:], "total_frames=1500",
+           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    reference = tmp_path / "reference"
+    train(config(*run), run_dir=reference)
+    resumed = tmp_path / "resumed"
+    shutil.copytree(reference, resumed)
+    for later in sorted((resumed / "checkpoints").glob("frames_*"))[1:]:
+        shutil.rmtree(later)
+    train(config(*run, f"resume={resumed}"))
+    expected, got = _metrics(reference), _metrics(resumed)
+    for name, values in expected.items():
+        after = {step: value for step, value in values.items() if step > 500}
+        assert after, name
+        assert {step: got[name].get(step) for step in after} == after, name

@@ -23,6 +23,23 @@ def test_smoke_run(algo, method, tmp_path):
     assert (tmp_path / "config.yaml").exists()
 
 
+RELATED = ["nstep", "nstep_lb_dr", "td_lambda", "retrace", "opt_tight", "q_lb"]
+DIAGNOSTICS = {"nstep_lb_dr": "lower_bound/frac_bound_higher", "retrace": "retrace/mean_trace",
+               "opt_tight": "tightening/mean_lower"}
+EXTRA_LOSS = {"opt_tight": "train/loss_tightening", "q_lb": "train/loss_value_lower_bound"}
+
+
+@pytest.mark.parametrize("algo,method", [  # retrace is refused for ddpg/td3 (see test_related_methods)
+    (algo, method) for algo in sorted(ENV_OF) for method in RELATED if not (method == "retrace" and algo in ("ddpg", "td3"))
+])
+def test_related_method_smoke_run(algo, method, tmp_path):
+    env = "pendulum" if ENV_OF[algo] == "mountaincar_continuous" else ENV_OF[algo]
+    metrics = train(config(f"algo={algo}", f"env={env}", f"method={method}", *SMOKE), run_dir=tmp_path)
+    assert metrics["frames"] == 400 and "eval/return" in metrics
+    for key in (DIAGNOSTICS.get(method), EXTRA_LOSS.get(method)):
+        assert key is None or key in metrics, key
+
+
 def test_multi_process_collector_feeds_the_lower_bounded_buffer(tmp_path):
     cfg = config("algo=dqn", "env=mountaincar", "method=lb_dr", "collector=multi_sync", *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
