@@ -1,5 +1,17 @@
-"""Where bounds are used: the lower-bounded TD target and its installation into TorchRL losses."""
+"""Where bounds are used: the lower-bounded TD target and its installation into TorchRL losses; and the related
+multi-step estimators the paper compares against (Retrace, optimality tightening)."""
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
-from torchrl_lb.objectives.install import SUPPORTED_LOSSES, lower_bound
+from torchrl_lb.objectives.install import SUPPORTED_LOSSES, install_estimator, lower_bound
+from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
+from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 
-__all__ = ["LowerBoundedTDEstimator", "SUPPORTED_LOSSES", "lower_bound"]
+__all__ = [
+    "BEHAVIOUR_LOG_PROB_KEY",
+    "LowerBoundedTDEstimator",
+    "OptimalityTighteningEstimator",
+    "RetraceEstimator",
+    "SUPPORTED_LOSSES",
+    "install_estimator",
+    "lower_bound",
+    "value_bound_penalty",
+]

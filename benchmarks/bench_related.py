@@ -1,0 +1,87 @@
+"""Cost of one update (sample, loss, the method's extra terms, backward, step) of each method against the
+plain TD(0) baseline, as the trainer builds them, measured side by side in one process.
+
+    python benchmarks/bench_related.py [--rounds R] [--updates K]
+
+For each task, every method gets the same collected frames (random actions) through its own buffer. Each round
+times K updates of every method, in a rotated order; the ratio of a method is its time over the baseline's in
+the same round, and the table gives the median over rounds (and the range). Ratio > 1: slower than ``none``.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs.utils import RandomPolicy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from trainer_configs import config  # noqa: E402
+
+from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
+from torchrl_lb.trainer.envs import env_factory  # noqa: E402
+from torchrl_lb.trainer.loop import _update  # noqa: E402
+from torchrl_lb.trainer.methods import METHODS, fill_behaviour_log_prob, install_method, replay_buffer  # noqa: E402
+
+METHODS_COMPARED = ["none", "lb_dr", "nstep", "nstep_lb_dr", "td_lambda", "retrace", "opt_tight", "q_lb"]
+TASKS = {"CartPole-v1 / dqn": ("env=cartpole", "algo=dqn"), "Pendulum-v1 / sac": ("env=pendulum", "algo=sac")}
+
+
+def build(overrides: tuple[str, ...], method: str, frames: int):
+    cfg = config(*overrides, f"method={method}", "progress_bar=false")
+    torch.manual_seed(0)
+    make = env_factory(cfg.env)
+    algo = build_algorithm(cfg.algo, make(), record_behaviour=method == "retrace")
+    rb = replay_buffer(cfg)
+    extra = install_method(cfg, algo, rb)
+    collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=200, total_frames=frames)
+    collector.set_seed(0)
+    for data in collector:
+        if method == "retrace":
+            fill_behaviour_log_prob(algo, data)
+        rb.extend(data if METHODS[method].multi_step else data.reshape(-1))
+    collector.shutdown()
+    optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr)
+    return algo, rb, extra, optimizer
+
+
+def time_updates(setup, updates: int) -> float:
+    algo, rb, extra, optimizer = setup
+    start = time.perf_counter()
+    for _ in range(updates):
+        _update(algo, optimizer, rb.sample(), extra, report=False, update_target=True)
+    return time.perf_counter() - start
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=7)
+    parser.add_argument("--updates", type=int, default=200)
+    parser.add_argument("--frames", type=int, default=4000)
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    for task, overrides in TASKS.items():
+        methods = [m for m in METHODS_COMPARED]
+        setups = {m: build(overrides, m, args.frames) for m in methods}
+        for m in methods:
+            time_updates(setups[m], 20)  # warm-up
+        ratios = {m: [] for m in methods}
+        for rnd in range(args.rounds):
+            order = methods[rnd % len(methods):] + methods[:rnd % len(methods)]
+            seconds = {m: time_updates(setups[m], args.updates) for m in order}
+            for m in methods:
+                ratios[m].append(seconds[m] / seconds["none"])
+        print(f"\n{task}: update time relative to none (median of {args.rounds} rounds of {args.updates} updates)\n")
+        print("| method | ratio | range |")
+        print("|---|---|---|")
+        for m in methods:
+            r = ratios[m]
+            print(f"| {m} | {statistics.median(r):.2f} | {min(r):.2f}-{max(r):.2f} |")
+
+
+if __name__ == "__main__":
+    main()
