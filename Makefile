@@ -27,3 +27,4 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_estimator.py
 	$(PY) benchmarks/bench_write_path.py
 	$(PY) benchmarks/bench_trainer.py
+	$(PY) benchmarks/bench_related.py

@@ -57,6 +57,14 @@ def time_updates(setup, updates: int) -> float:
     return time.perf_counter() - start
 
 
+def time_samples(setup, samples: int) -> float:
+    rb = setup[1]
+    start = time.perf_counter()
+    for _ in range(samples):
+        rb.sample()
+    return time.perf_counter() - start
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
@@ -65,22 +73,26 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     for task, overrides in TASKS.items():
-        methods = [m for m in METHODS_COMPARED]
+        methods = list(METHODS_COMPARED)
         setups = {m: build(overrides, m, args.frames) for m in methods}
         for m in methods:
             time_updates(setups[m], 20)  # warm-up
         ratios = {m: [] for m in methods}
+        sample_ratios = {m: [] for m in methods}
         for rnd in range(args.rounds):
             order = methods[rnd % len(methods):] + methods[:rnd % len(methods)]
             seconds = {m: time_updates(setups[m], args.updates) for m in order}
+            sampling = {m: time_samples(setups[m], args.updates) for m in order}
             for m in methods:
                 ratios[m].append(seconds[m] / seconds["none"])
-        print(f"\n{task}: update time relative to none (median of {args.rounds} rounds of {args.updates} updates)\n")
-        print("| method | ratio | range |")
-        print("|---|---|---|")
+                sample_ratios[m].append(sampling[m] / sampling["none"])
+        print(f"\n{task}: time relative to none (median of {args.rounds} rounds of {args.updates} each)\n")
+        print("| method | update (sample + loss + step) | range | sampling alone |")
+        print("|---|---|---|---|")
         for m in methods:
             r = ratios[m]
-            print(f"| {m} | {statistics.median(r):.2f} | {min(r):.2f}-{max(r):.2f} |")
+            print(f"| {m} | {statistics.median(r):.2f} | {min(r):.2f}-{max(r):.2f} | "
+                  f"{statistics.median(sample_ratios[m]):.2f} |")
 
 
 if __name__ == "__main__":

@@ -135,6 +135,18 @@ def test_td_lambda_target_on_sampled_slices():
         torch.testing.assert_close(target[b], torch.tensor(ref))
 
 
+def test_torchrl_td_lambda_runs_on_past_a_termination_without_done():
+    """Why td_lambda refuses env.terminated_key: TorchRL's TD(lambda) lets row 1's return continue past its
+    termination when done is not set (expected r = 1 there)."""
+    from torchrl.objectives.value.functional import vec_td_lambda_return_estimate
+
+    reward, next_value = torch.ones(4, 1), torch.full((4, 1), 10.0)
+    done = torch.tensor([False, False, False, True]).view(4, 1)
+    terminated = torch.tensor([False, True, False, False]).view(4, 1)
+    out = vec_td_lambda_return_estimate(0.9, 0.5, next_value, reward, done, terminated, time_dim=0)
+    assert float(out[1]) != 1.0  # if TorchRL changes this, the refusal in check_method can go
+
+
 def crafted_slices():
     """Two slices of three rows: rewards, flags, Q'(s, a), log pi and log mu by hand."""
     done = torch.tensor([False, False, True, False, False, True]).view(6, 1)
@@ -234,6 +246,7 @@ def test_behaviour_log_prob_is_the_collecting_actors(algo, env_name):
     (("method=opt_tight", "method.n_steps=0"), "n_steps"),
     (("env=mountaincar", "method=q_lb", "+env.stochastic=true"), "deterministic"),
     (("env=mountaincar", "method=nstep_lb_dr", "+env.stochastic=true"), "deterministic"),
+    (("env=mountaincar", "method=td_lambda", "+env.terminated_key=end-of-life"), "terminated but not done"),
 ])
 def test_impossible_settings_are_refused(overrides, match):
     with pytest.raises(ValueError, match=match):

@@ -95,6 +95,11 @@ def check_method(cfg: DictConfig) -> None:
         slice_len = cfg.method.slice_len
         if not 1 <= slice_len <= cfg.algo.batch_size:
             raise ValueError(f"method.slice_len must be in [1, algo.batch_size={cfg.algo.batch_size}], got {slice_len}.")
+    if name == "td_lambda" and cfg.env.get("terminated_key"):
+        raise ValueError(f"method=td_lambda does not support env.terminated_key ({cfg.env.terminated_key}): TorchRL's "
+                         "TD(lambda) carries the return on across a row that is terminated but not done (a life "
+                         "loss), and the sampler marks slice ends in 'done'. Use retrace or opt_tight, which stop "
+                         "at either.")
     if name == "retrace" and cfg.algo.name not in RETRACE_ALGORITHMS:
         raise ValueError(f"method=retrace needs a target policy with a log-probability ({', '.join(RETRACE_ALGORITHMS)}); "
                          f"{cfg.algo.name}'s deterministic actor has density 0 at a stored continuous action, so "
