@@ -188,15 +188,16 @@ def test_optimality_tightening_estimator_and_penalty_by_hand():
     target = est.value_estimate(data, next_value=next_value).squeeze(-1)
     torch.testing.assert_close(target, torch.tensor([3.0, 5.0, 7.0, 1.5, 1.5, 1.0]))  # the TD(0) target, unchanged
     lower, upper = (x.squeeze(-1) for x in est.bounds)
-    # slice 1: as in test_traces (rewards 1, 2, 3; V' 4, 6, 8); Q' = [0.5, 1, 1.5]
-    # upper row 1: (0.5 - 1) / 0.5 = -1; row 2: min((1 - 2) / 0.5, (0.5 - 1 - 0.5 * 2) / 0.25) = min(-2, -6)
-    # slice 2: lower row 3: max(1 + 0.5, 1 + 0.5 + 0.25 * 1) = 1.75; row 4: max(1.5, 1 + 0.5 * 1 + 0) = 1.5
-    torch.testing.assert_close(lower, torch.tensor([3.5, 5.5, 7.0, 1.75, 1.5, 1.0]))
-    torch.testing.assert_close(upper, torch.tensor([math.inf, -1.0, -6.0, math.inf, 2.0, 2.0]))
+    # K = 2 (2- and 3-step returns). Slice 1 as in test_traces (rewards 1, 2, 3; V' 4, 6, 8), Q' = [0.5, 1, 1.5]:
+    # upper row 2 = (0.5 - 1 - 0.5 * 2) / 0.25 = -6. Slice 2 (rewards 1, V' 1, row 5 terminal): lower row 3 =
+    # max(1 + .5 + .25, 1 + .5 + .25 + 0) = 1.75, row 4 = 1 + .5 + 0 = 1.5; upper row 5 = (2 - 1 - .5) / .25 = 2
+    inf = math.inf
+    torch.testing.assert_close(lower, torch.tensor([3.75, 5.5, -inf, 1.75, 1.5, -inf]))
+    torch.testing.assert_close(upper, torch.tensor([inf, inf, -6.0, inf, inf, 2.0]))
     q = torch.tensor([[3.0, 5.5, 0.0, 2.0, 2.5, 1.0]], requires_grad=True)
     penalty = value_bound_penalty(q, lower, upper, coef=4.0)
-    # below: 0.5, 0, 7, 0, 0, 0; above: 0, 6.5, 6, 0, 0.5, 0
-    expected = 4.0 * (0.25 + 6.5 ** 2 + 49 + 36 + 0.25) / 6
+    # below: 0.75 on row 0; above: 6 on row 2
+    expected = 4.0 * (0.75 ** 2 + 6.0 ** 2) / 6
     assert float(penalty.detach()) == pytest.approx(expected)
 
 
@@ -226,6 +227,34 @@ def test_retrace_without_traces_is_the_one_step_loss(algo):
     for key, value in plain.items():
         if key.startswith("loss"):
             torch.testing.assert_close(retrace[key], value)
+
+
+@pytest.mark.parametrize("double_dqn", [True, False])
+def test_dqn_retrace_traces_follow_the_stored_actions(double_dqn):
+    """DQNLoss overwrites "action" with the greedy one before its estimator runs: the traces must still be
+    lambda on the stored actions that are greedy for the target's policy and 0 on the others."""
+    cfg = config(*CARTPOLE, "algo=dqn", "method=retrace", "algo.batch_size=60", f"algo.double_dqn={double_dqn}")
+    rb, _ = collect(cfg)  # random actions: about half are greedy
+    env = env_factory(cfg.env)()
+    torch.manual_seed(0)
+    algo = build_algorithm(cfg.algo, env)
+    install_method(cfg, algo, rb)
+    with torch.no_grad():  # make the target network differ from the online one
+        for p in algo.loss.target_value_network_params.values(True, True):
+            p.add_(torch.randn_like(p))
+    batch = rb.sample()
+    params = algo.loss.value_network_params if double_dqn else algo.loss.target_value_network_params
+    with params.to_module(algo.policy), torch.no_grad():
+        greedy = algo.policy(batch.select("observation").clone())["action"]
+    share = float(((greedy * batch["action"]).sum(-1) > 0.5).float().mean())
+    assert 0.2 < share < 0.8
+    algo.loss(batch)
+    trace = float(algo.loss.value_estimator.diagnostics["mean_trace"])
+    assert trace == pytest.approx(cfg.method.lmbda * share)
+    taken = algo.taken_values(batch, target=True)[0]
+    with algo.loss.target_value_network_params.to_module(algo.policy), torch.no_grad():
+        values = algo.policy(batch.select("observation").clone())["action_value"]
+    torch.testing.assert_close(taken, (values * batch["action"]).sum(-1))
 
 
 @pytest.mark.parametrize("algo,env_name", [("sac", "pendulum"), ("discrete_sac", "cartpole")])

@@ -54,15 +54,16 @@ def test_tightening_by_hand():
     r, v, q = t([1.0, 2.0, 3.0]), t([4.0, 6.0, 8.0]), t([10.0, 5.0, 2.0])
     no = t([False, False, False], dtype=torch.bool)
     done = t([False, False, True], dtype=torch.bool)
+    # K = 2: the 2- and 3-step returns. Row 0: max(1 + .5*2 + .25*6, 1 + .5*2 + .25*3 + .125*8) = max(3.5, 3.75);
+    # row 1: 2 + .5*3 + .25*8 = 5.5; row 2: no 2-step return in the slice
     lower, upper = tightening_bounds(r, v, q, no, done, 0.5, 2)
-    # row 0: max(1 + .5*4, 1 + .5*2 + .25*6) = max(3, 3.5); row 1: max(2 + 3, 2 + 1.5 + .25*8) = 5.5; row 2: 3 + 4
-    torch.testing.assert_close(lower, t([3.5, 5.5, 7.0]))
-    # row 1: (10 - 1) / .5 = 18; row 2: min((5 - 2) / .5, (10 - 1 - .5*2) / .25) = min(6, 32)
-    torch.testing.assert_close(upper, t([INF, 18.0, 6.0]))
-    # n = 1: the lower bound is the one-step target and only the previous row bounds from above
+    torch.testing.assert_close(lower, t([3.75, 5.5, -INF]))
+    # row 2, two steps back from row 0: (10 - 1 - .5*2) / .25 = 32 (the one-step (5 - 2) / .5 = 6 is not used)
+    torch.testing.assert_close(upper, t([INF, INF, 32.0]))
+    # K = 1: the 2-step returns only
     lower, upper = tightening_bounds(r, v, q, no, done, 0.5, 1)
-    torch.testing.assert_close(lower, t([3.0, 5.0, 7.0]))
-    torch.testing.assert_close(upper, t([INF, 18.0, 6.0]))
+    torch.testing.assert_close(lower, t([3.5, 5.5, -INF]))
+    torch.testing.assert_close(upper, t([INF, INF, 32.0]))
 
 
 def test_tightening_stops_at_termination_and_episode_ends():
@@ -70,9 +71,9 @@ def test_tightening_stops_at_termination_and_episode_ends():
     terminated = t([False, True, False], dtype=torch.bool)
     done = t([False, True, True], dtype=torch.bool)  # row 2 starts a new episode
     lower, upper = tightening_bounds(r, v, q, terminated, done, 0.5, 2)
-    # row 0: max(1 + .5*4, 1 + .5*2 + 0) = 3 (no bootstrap after the termination); row 1: 2 + 0
-    torch.testing.assert_close(lower, t([3.0, 2.0, 7.0]))
-    torch.testing.assert_close(upper, t([INF, 18.0, INF]))  # nothing before row 2 in its episode
+    # row 0: 1 + .5*2 + 0 = 2 (no bootstrap after the termination); rows 1 and 2 have no second step
+    torch.testing.assert_close(lower, t([2.0, -INF, -INF]))
+    torch.testing.assert_close(upper, t([INF, INF, INF]))  # nothing two steps back within an episode
 
 
 def tightening_loop(r, v, q, term, done, gamma, n):
@@ -82,14 +83,15 @@ def tightening_loop(r, v, q, term, done, gamma, n):
     for i in range(b):
         for s in range(steps):
             ret = 0.0
-            for m in range(1, n + 1):  # look ahead: rows s .. s+m-1
+            for m in range(1, n + 2):  # look ahead: rows s .. s+m-1; bounds from m = 2 .. K + 1
                 j = s + m - 1
                 if j >= steps or (m > 1 and done[i, j - 1]):
                     break
                 ret += gamma ** (m - 1) * float(r[i, j])
                 boot = 0.0 if term[i, j] else float(v[i, j])
-                lower[i, s] = max(lower[i, s], ret + gamma ** m * boot)
-            for m in range(1, n + 1):  # look back: row k = s - m bounds row s
+                if m >= 2:
+                    lower[i, s] = max(lower[i, s], ret + gamma ** m * boot)
+            for m in range(2, n + 2):  # look back: row k = s - m bounds row s
                 k = s - m
                 if k < 0 or bool(done[i, k:s].any()):
                     break

@@ -94,21 +94,24 @@ def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_p
     train(config(*run, f"resume={resumed}"))
     expected, got = _metrics(reference), _metrics(resumed)
     assert "train/loss_action_l2.csv" in expected and "lower_bound/frac_goal_bound_higher.csv" in expected
+    first = int(sorted((reference / "checkpoints").glob("frames_*"))[0].name.split("_")[1])
     for name, values in expected.items():
-        after = {step: value for step, value in values.items() if step > 500}
+        after = {step: value for step, value in values.items() if step > first}
         assert after, name
         assert {step: got[name].get(step) for step in after} == after, name
 
 
-@pytest.mark.parametrize("method,algo,env", [("nstep_lb_dr", "dqn", "mountaincar"), ("retrace", "sac", "pendulum"),
-                                             ("opt_tight", "dqn", "cartpole")])
-def test_related_methods_resume_exactly(method, algo, env, tmp_path):
+@pytest.mark.parametrize("method,algo,env,every", [
+    ("nstep_lb_dr", "dqn", "mountaincar", 500), ("retrace", "sac", "pendulum", 500), ("opt_tight", "dqn", "cartpole", 500),
+    ("td_lambda", "sac", "pendulum", 100),  # checkpoint inside the first episode: its trajectory id must not come back
+])
+def test_related_methods_resume_exactly(method, algo, env, every, tmp_path):
     """n-step rows held back by MultiStepTransform (dropped at each checkpoint's reset), sub-trajectory
     sampling and stored behaviour log-probabilities all resume to the uninterrupted run's metrics."""
     import shutil
 
     run = [f"algo={algo}", f"env={env}", f"method={method}", *SMOKE[1:], "total_frames=1500",
-           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+           "algo.updates_per_batch=3", f"checkpoint.every_frames={every}", "eval.every_frames=500"]
     reference = tmp_path / "reference"
     train(config(*run), run_dir=reference)
     resumed = tmp_path / "resumed"
@@ -117,7 +120,8 @@ def test_related_methods_resume_exactly(method, algo, env, tmp_path):
         shutil.rmtree(later)
     train(config(*run, f"resume={resumed}"))
     expected, got = _metrics(reference), _metrics(resumed)
+    first = int(sorted((reference / "checkpoints").glob("frames_*"))[0].name.split("_")[1])
     for name, values in expected.items():
-        after = {step: value for step, value in values.items() if step > 500}
+        after = {step: value for step, value in values.items() if step > first}
         assert after, name
         assert {step: got[name].get(step) for step in after} == after, name

@@ -9,6 +9,11 @@ LOWER_BOUND_KEY = "lower_bound"
 #: check, before back-filling a bound into storage, that the slot still holds the same transition.
 WRITE_ID_KEY = "_lower_bound_write_id"
 
+#: A copy of the stored action made at sample time, for methods that need ``Q(s, a)`` or ``pi(a | s)`` of the
+#: action actually taken: TorchRL's ``DQNLoss`` overwrites ``"action"`` with the greedy one before its
+#: estimator sees the batch.
+STORED_ACTION_KEY = "stored_action"
+
 #: Which bound a sampled transition carries, for per-kind diagnostics (the paper's Figures 5 and 7):
 #: written at sample time by :class:`~torchrl_lb.data.HindsightReplayBuffer`.
 BOUND_KIND_KEY = "lower_bound_kind"

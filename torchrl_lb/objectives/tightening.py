@@ -20,16 +20,17 @@ __all__ = ["OptimalityTighteningEstimator", "value_bound_penalty"]
 
 class OptimalityTighteningEstimator(TD0Estimator):
     """The loss's one-step target, plus He et al.'s lower and upper bounds of each row's ``Q(s_t, a_t)`` from the
-    ``n_steps`` transitions after and before it (see :func:`~torchrl_lb.objectives.traces.tightening_bounds`).
+    2 to ``n_steps + 1`` transitions after and before it (their ``K``; see
+    :func:`~torchrl_lb.objectives.traces.tightening_bounds`).
 
     After each :meth:`value_estimate` call, :attr:`bounds` holds ``(lower, upper)`` for that batch, shaped like the
     target and detached; the trainer adds ``value_bound_penalty(Q, *estimator.bounds, coef)``. The batch must be
     whole slices of ``slice_len`` transitions (:class:`~torchrl.data.replay_buffers.SliceSampler`); use
-    ``slice_len = 2 * n_steps + 1`` for full context at the middle row.
+    ``slice_len = 2 * n_steps + 3`` for full context at the middle row.
 
     Keyword Args:
         gamma (float): the discount. value_network: as for :class:`~torchrl.objectives.value.TD0Estimator`.
-        n_steps (int): how far the bounds look ahead and back (the paper's 4).
+        n_steps (int): their ``K``: the bounds use the 2- to ``K + 1``-step returns ahead and back (the paper's 4).
         slice_len (int): transitions per slice.
         taken_value (callable): ``td -> Q'(s, a)``, the target critic at the stored actions (for the upper bound).
     """

@@ -7,7 +7,7 @@ slice's last row, which the sampler flags as truncated). The look-ahead within a
 products, which for the short slices these methods use (``T <= 10``) costs a handful of small tensor ops.
 
 * :func:`retrace_targets`: Munos et al. (2016), ``Q_t = y_t + gamma c_{t+1} (Q_{t+1} - Q'(s_{t+1}, a_{t+1}))``.
-* :func:`tightening_bounds`: He et al. (2016), the n-step lower and upper bounds of ``Q(s_t, a_t)``.
+* :func:`tightening_bounds`: He et al. (2016), the 2- to (K+1)-step lower and upper bounds of ``Q(s_t, a_t)``.
 """
 from __future__ import annotations
 
@@ -71,12 +71,13 @@ def retrace_targets(target: torch.Tensor, taken_value: torch.Tensor, traces: tor
 def tightening_bounds(reward: torch.Tensor, next_value: torch.Tensor, taken_value: torch.Tensor,
                       terminated: torch.Tensor, done: torch.Tensor, gamma: float,
                       n_steps: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """He et al.'s (2016) bounds of ``Q(s_t, a_t)`` from the ``n_steps`` transitions after and before row ``t``.
+    """He et al.'s (2016) bounds of ``Q(s_t, a_t)`` from the transitions after and before row ``t``.
 
-    Lower: ``L_t = max_{m = 1..n} sum_{i < m} gamma^i r_{t+i} + gamma^m V'(s_{t+m})`` (``m = 1`` is the one-step
-    target; after a termination the bootstrap term is 0). Upper: ``U_t = min_{m = 1..n} gamma^-m Q'(s_{t-m},
-    a_{t-m}) - sum_{i < m} gamma^(i - m) r_{t-m+i}``, the past transitions' values read backwards. Only rows of the
-    same run count (no ``done`` in between); with none, ``U_t = +inf``.
+    With ``K = n_steps`` and ``m = k + 1`` for their ``k = 1..K`` (the one-step target is the TD loss's own):
+    lower ``L_t = max_{m = 2..K+1} sum_{i < m} gamma^i r_{t+i} + gamma^m V'(s_{t+m})`` (after a termination the
+    bootstrap term is 0); upper ``U_t = min_{m = 2..K+1} gamma^-m Q'(s_{t-m}, a_{t-m}) - sum_{i < m}
+    gamma^(i - m) r_{t-m+i}``, the past transitions' values read backwards. Only rows of the same run count (no
+    ``done`` in between); with none, ``L_t = -inf`` and ``U_t = +inf`` (no bound).
 
     Args:
         reward: ``r_t``. next_value: ``V'(s_{t+1})`` (the loss's target next value, before masking).
@@ -88,7 +89,7 @@ def tightening_bounds(reward: torch.Tensor, next_value: torch.Tensor, taken_valu
     steps = torch.arange(slice_len, device=reward.device, dtype=reward.dtype)
     ahead = steps.view(1, -1) - steps.view(-1, 1)  # [t, i] = i - t
     run = continues(done)  # [b, t, i]: rows t..i form one run
-    in_reach = run & (ahead < n_steps)
+    in_reach = run & (ahead >= 1) & (ahead <= n_steps)  # m = ahead + 1 steps, 2 .. K + 1
     # partial[b, t, i] = sum_{k=t}^{i} gamma^(k - t) r_k
     discount = torch.where(ahead >= 0, torch.as_tensor(gamma, dtype=reward.dtype) ** ahead.clamp_min(0), 0.0)
     partial = (discount * reward.unsqueeze(-2)).cumsum(-1)

@@ -37,6 +37,7 @@ from torchrl.objectives import (
 )
 from torchrl.objectives.utils import TargetNetUpdater
 
+from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY
 from torchrl_lb.trainer.envs import is_discrete
 from torchrl_lb.trainer.normalization import ConcatInputs, NatureCNN, RunningNorm
@@ -91,7 +92,10 @@ class Algorithm:
         else:
             network = loss.value_network
             critics = [loss.target_value_network_params if target else loss.value_network_params]
+        action = _stored_action(batch)
         inputs = batch.select(*network.in_keys)
+        if "action" in inputs.keys():
+            inputs.set("action", action)
         values = []
         for critic in critics:  # one or two critics
             with critic.to_module(network):
@@ -99,8 +103,14 @@ class Algorithm:
             if "state_action_value" in out.keys():
                 values.append(out["state_action_value"].squeeze(-1))
             else:  # discrete: one-hot actions
-                values.append((out["action_value"] * batch["action"]).sum(-1))
+                values.append((out["action_value"] * action).sum(-1))
         return torch.stack(values)
+
+
+def _stored_action(batch: TensorDictBase) -> torch.Tensor:
+    """The action the batch's rows took (:data:`~torchrl_lb._keys.STORED_ACTION_KEY` if the buffer copied it)."""
+    action = batch.get(STORED_ACTION_KEY, None)
+    return batch["action"] if action is None else action
 
 
 def _mlp(inputs: int, outputs: int, cfg: DictConfig) -> nn.Module:
@@ -164,22 +174,28 @@ def _dqn(cfg: DictConfig, env: EnvBase) -> Algorithm:
         target_updater=HardUpdate(loss, value_network_update_interval=cfg.target_update_interval),
         anneal=greedy.step,
         normalizer=inputs.norm,
-        log_prob=_greedy_log_prob(actor),
+        log_prob=_greedy_log_prob(actor, loss, cfg.double_dqn),
     )
 
 
-def _greedy_log_prob(actor: QValueActor) -> Callable[[TensorDictBase], torch.Tensor]:
-    """``log pi(a | s)`` of the greedy policy: 0 for the greedy action, ``-inf`` for the others."""
+def _greedy_log_prob(actor: QValueActor, loss: DQNLoss, double_dqn: bool) -> Callable[[TensorDictBase], torch.Tensor]:
+    """``log pi(a | s)`` of the target policy of DQN's target: 0 for its greedy action, ``-inf`` for the others.
+    The policy is greedy in the online network for double DQN, in the target network otherwise (``max_a Q'``)."""
     def log_prob(batch: TensorDictBase) -> torch.Tensor:
-        greedy = actor(batch.select(*actor.in_keys).clone())["action"]
-        return torch.where((greedy * batch["action"]).sum(-1) > 0.5, 0.0, -torch.inf)
+        inputs = batch.select(*actor.in_keys).clone()
+        if double_dqn:
+            greedy = actor(inputs)["action"]
+        else:
+            with loss.target_value_network_params.to_module(actor):
+                greedy = actor(inputs)["action"]
+        return torch.where((greedy * _stored_action(batch)).sum(-1) > 0.5, 0.0, -torch.inf)
     return log_prob
 
 
 def _actor_log_prob(actor: ProbabilisticActor) -> Callable[[TensorDictBase], torch.Tensor]:
     """``log pi(a | s)`` of a stochastic actor at the stored actions."""
     def log_prob(batch: TensorDictBase) -> torch.Tensor:
-        return actor.get_dist(batch.select(*actor.in_keys).clone()).log_prob(batch["action"])
+        return actor.get_dist(batch.select(*actor.in_keys).clone()).log_prob(_stored_action(batch))
     return log_prob
 
 

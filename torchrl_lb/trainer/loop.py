@@ -214,6 +214,18 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, extra_loss
     return metrics
 
 
+def _shift_traj_ids(data, offset: int, next_id: int) -> int:
+    """Adds ``offset`` to the batch's trajectory ids (a new tensor: the collector's own is left alone); returns the
+    next unused id."""
+    ids = data.get(("collector", "traj_ids"), None)
+    if ids is None:
+        return next_id
+    if offset:
+        ids = ids + offset
+        data.set(("collector", "traj_ids"), ids)
+    return max(next_id, int(ids.max()) + 1)
+
+
 def _run_config(cfg: DictConfig) -> dict:
     """What must match between a run and its resumption (everything but how it is watched or resumed)."""
     config = OmegaConf.to_container(cfg, resolve=True)
@@ -243,7 +255,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     rb = replay_buffer(cfg)
     extra_losses = install_method(cfg, algo, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
-    counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
+    counters = {"frames": 0, "updates": 0, "next_traj_id": 0, "next_eval": cfg.eval.every_frames,
                 "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
     restored = _restore(cfg, run_dir, algo, optimizer, rb) if cfg.get("resume") else None
     if restored is None:
@@ -264,7 +276,11 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         desc=f"{cfg.algo.name}/{cfg.method.name}",
     )
     target_every = cfg.algo.get("target_update_every", 1)
+    # A resumed run's new collector numbers trajectories from 0 again: shift them past every stored one, or
+    # its first trajectory would share an id with the last one stored (and sub-trajectories would join them).
+    traj_offset = counters.get("next_traj_id", 0) if restored is not None else 0
     for data in collector:
+        counters["next_traj_id"] = _shift_traj_ids(data, traj_offset, counters.get("next_traj_id", 0))
         algo.observe(data)
         if cfg.method.name == "retrace":
             fill_behaviour_log_prob(algo, data)

@@ -21,10 +21,11 @@ import torch
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
-from torchrl.envs import MultiStepTransform
+from torchrl.envs import MultiStepTransform, RenameTransform
 from torchrl.objectives import ValueEstimators
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo, lower_bound
+from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.objectives.install import install_estimator
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
@@ -65,6 +66,9 @@ METHODS: dict[str, Method] = {
     "opt_tight": Method(sequences=True),
     "q_lb": Method(return_bound=True),
 }
+
+#: Methods that read the stored action after the loss has run (Q'(s, a) and pi(a | s) of the action taken).
+STORED_ACTION_METHODS = ("retrace", "opt_tight", "q_lb")
 
 #: Algorithms whose target policy has a log-probability at the stored actions (Retrace's traces). DDPG's and
 #: TD3's deterministic continuous actors have density 0 there: their Retrace is the one-step target.
@@ -129,13 +133,16 @@ def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
         rb = TensorDictReplayBuffer(**kwargs)
     if cfg.env.get("kind") == "atari":
         rb.append_transform(StoreNextFrameOnly())  # each stacked observation stored once
+    if cfg.method.name in STORED_ACTION_METHODS:  # DQNLoss replaces "action" by the greedy one in its copy
+        rb.append_transform(RenameTransform(["action"], [STORED_ACTION_KEY], create_copy=True))
     if method.return_bound:
         terminated = cfg.env.get("terminated_key") or "terminated"  # Atari: a life loss ends the return
         rb.append_transform(DiscountedReturnToGo(
             cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
         ))
     if method.multi_step:  # written first (a Compose inverts in reverse): n-step rows, then flattened
-        for transform in multi_step_transforms(cfg.method.n_steps, cfg.algo.gamma):
+        terminated = cfg.env.get("terminated_key") or "terminated"
+        for transform in multi_step_transforms(cfg.method.n_steps, cfg.algo.gamma, terminated_key=terminated):
             rb.append_transform(transform)
     return rb
 
