@@ -78,13 +78,11 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
         train(config(*RUN, f"resume={tmp_path}"))
 
 
-def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_path):
-    """Resuming a HER + lb-DR+GD run (held-back episodes, running observation statistics) from its first
-    checkpoint logs what the uninterrupted run logged."""
+def _assert_resuming_from_first_checkpoint_logs_the_same(run: list[str], tmp_path: Path) -> dict:
+    """Runs ``run``, copies it with its first checkpoint only, resumes the copy; the metrics logged after that
+    checkpoint must be the uninterrupted run's. Returns the reference metrics."""
     import shutil
 
-    run = ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single", *SMOKE[1:],
-           "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
     reference = tmp_path / "reference"
     train(config(*run), run_dir=reference)
     resumed = tmp_path / "resumed"
@@ -93,12 +91,21 @@ def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_p
         shutil.rmtree(later)
     train(config(*run, f"resume={resumed}"))
     expected, got = _metrics(reference), _metrics(resumed)
-    assert "train/loss_action_l2.csv" in expected and "lower_bound/frac_goal_bound_higher.csv" in expected
     first = int(sorted((reference / "checkpoints").glob("frames_*"))[0].name.split("_")[1])
     for name, values in expected.items():
         after = {step: value for step, value in values.items() if step > first}
         assert after, name
         assert {step: got[name].get(step) for step in after} == after, name
+    return expected
+
+
+def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_path):
+    """Resuming a HER + lb-DR+GD run (held-back episodes, running observation statistics) from its first
+    checkpoint logs what the uninterrupted run logged."""
+    run = ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single", *SMOKE[1:],
+           "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
+    assert "train/loss_action_l2.csv" in expected and "lower_bound/frac_goal_bound_higher.csv" in expected
 
 
 @pytest.mark.parametrize("method,algo,env,every", [
@@ -108,20 +115,6 @@ def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_p
 def test_related_methods_resume_exactly(method, algo, env, every, tmp_path):
     """n-step rows held back by MultiStepTransform (dropped at each checkpoint's reset), sub-trajectory
     sampling and stored behaviour log-probabilities all resume to the uninterrupted run's metrics."""
-    import shutil
-
     run = [f"algo={algo}", f"env={env}", f"method={method}", *SMOKE[1:], "total_frames=1500",
            "algo.updates_per_batch=3", f"checkpoint.every_frames={every}", "eval.every_frames=500"]
-    reference = tmp_path / "reference"
-    train(config(*run), run_dir=reference)
-    resumed = tmp_path / "resumed"
-    shutil.copytree(reference, resumed)
-    for later in sorted((resumed / "checkpoints").glob("frames_*"))[1:]:
-        shutil.rmtree(later)
-    train(config(*run, f"resume={resumed}"))
-    expected, got = _metrics(reference), _metrics(resumed)
-    first = int(sorted((reference / "checkpoints").glob("frames_*"))[0].name.split("_")[1])
-    for name, values in expected.items():
-        after = {step: value for step, value in values.items() if step > first}
-        assert after, name
-        assert {step: got[name].get(step) for step in after} == after, name
+    _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
