@@ -140,3 +140,11 @@ def test_breakout_smoke_run(algo, method, tmp_path):
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 192 and "eval/return" in metrics and "train/q_value" in metrics
     assert ("lower_bound/frac_bounded" in metrics) == (method == "lb_dr")
+
+
+@pytest.mark.parametrize("algo,method", [("discrete_sac", "retrace"), ("dqn", "opt_tight"), ("dqn", "q_lb")])
+def test_breakout_related_method_smoke_run(algo, method, tmp_path):
+    """Sub-trajectory methods on stored frame stacks, with a life loss as termination (not done)."""
+    cfg = config("experiment=atari_sac_cpu", "env=atari_breakout", f"algo={algo}", f"method={method}", *ATARI_SMOKE)
+    metrics = train(cfg, run_dir=tmp_path)
+    assert metrics["frames"] == 192 and "eval/return" in metrics

@@ -117,8 +117,10 @@ def _use_end_of_life(algo: Algorithm, env_cfg: DictConfig, sequences: bool) -> N
     """Trains with ``env.terminated_key`` (Atari: end-of-life) as the termination of the TD target. Multi-step
     targets on sub-trajectories keep ``done`` too, where the sampler marks the end of each slice."""
     key = env_cfg.get("terminated_key")
-    if key:
-        algo.loss.set_keys(terminated=key) if sequences else algo.loss.set_keys(done=key, terminated=key)
+    if key and sequences:
+        algo.loss.set_keys(terminated=key)
+    elif key:
+        algo.loss.set_keys(done=key, terminated=key)
 
 
 def _logger(cfg: DictConfig, run_dir: Path) -> Logger:
