@@ -35,13 +35,13 @@ def build(overrides: tuple[str, ...], method: str, frames: int):
     cfg = config(*overrides, f"method={method}", "progress_bar=false")
     torch.manual_seed(0)
     make = env_factory(cfg.env)
-    algo = build_algorithm(cfg.algo, make(), record_behaviour=method == "retrace")
+    algo = build_algorithm(cfg.algo, make(), record_behaviour=METHODS[method].behaviour)
     rb = replay_buffer(cfg)
     extra = install_method(cfg, algo, rb)
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=200, total_frames=frames)
     collector.set_seed(0)
     for data in collector:
-        if method == "retrace":
+        if METHODS[method].behaviour:
             fill_behaviour_log_prob(algo, data)
         rb.extend(data if METHODS[method].multi_step else data.reshape(-1))
     collector.shutdown()

@@ -77,7 +77,7 @@ class RetraceEstimator(TD0Estimator):
         steps = tensordict.get(self.tensor_keys.steps_to_next_obs, None)
         if steps is not None:
             gamma = gamma ** steps.view_as(target)
-        gamma = torch.as_tensor(gamma).expand_as(target)
+        gamma = gamma.expand_as(target)
         done = self._ends(tensordict).view_as(target)
         slices = self.slice_len
         retrace = retrace_targets(

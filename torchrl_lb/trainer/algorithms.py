@@ -57,6 +57,11 @@ class Algorithm:
     normalizer: RunningNorm | None = None  # observation statistics, updated from every collected batch
     action_l2: float = 0.0  # weight of the actor's action penalty (HER's DDPG: 0.05)
     action_scale: torch.Tensor | float = 1.0  # the largest action magnitude, per dimension
+    # The target policy's log pi(a | s) of the stored actions (Retrace's traces), or None for deterministic
+    # continuous actors, whose density at a stored action is 0 (their Retrace would be the one-step target).
+    log_prob: Callable[[TensorDictBase], torch.Tensor] | None = None
+    # log mu of the random actions taken before learning starts (uniform), for Retrace; None if not recorded.
+    random_log_prob: float | None = None
 
     def observe(self, data: TensorDictBase) -> None:
         """Sees every collected batch (before it is stored): updates the observation statistics."""
@@ -69,12 +74,6 @@ class Algorithm:
             return None
         actions = self.policy(batch.select(*self.policy.in_keys).clone())["action"]
         return self.action_l2 * (actions / self.action_scale).square().mean()
-
-    # The target policy's log pi(a | s) of the stored actions (Retrace's traces), or None for deterministic
-    # continuous actors, whose density at a stored action is 0 (their Retrace would be the one-step target).
-    log_prob: Callable[[TensorDictBase], torch.Tensor] | None = None
-    # log mu of the random actions taken before learning starts (uniform), for Retrace; None if not recorded.
-    random_log_prob: float | None = None
 
     @torch.no_grad()
     def q_value(self, batch: TensorDictBase) -> torch.Tensor:
@@ -199,11 +198,9 @@ def _actor_log_prob(actor: ProbabilisticActor) -> Callable[[TensorDictBase], tor
     return log_prob
 
 
-def _collecting_actor(actor: ProbabilisticActor, env: EnvBase, record_behaviour: bool) -> ProbabilisticActor:
-    """The actor that collects: itself, or (for Retrace) the same networks also writing ``log mu(a | s)`` of the
-    action they sample under :data:`~torchrl_lb.objectives.retrace.BEHAVIOUR_LOG_PROB_KEY`."""
-    if not record_behaviour:
-        return actor
+def _recording_actor(actor: ProbabilisticActor, env: EnvBase) -> ProbabilisticActor:
+    """The same networks as ``actor``, also writing ``log mu(a | s)`` of the action they sample under
+    :data:`~torchrl_lb.objectives.retrace.BEHAVIOUR_LOG_PROB_KEY` (Retrace's behaviour probabilities)."""
     return ProbabilisticActor(
         actor.module[0], in_keys=actor.module[1].in_keys, spec=env.action_spec,
         distribution_class=actor.module[1].distribution_class,
@@ -261,7 +258,7 @@ def _td3(cfg: DictConfig, env: EnvBase) -> Algorithm:
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
-def _sac(cfg: DictConfig, env: EnvBase, record_behaviour: bool = False) -> Algorithm:
+def _sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
     inputs, act_dim = _Inputs(cfg, env), _action_dim(env)
     module = TensorDictModule(
         nn.Sequential(inputs.net(2 * act_dim, cfg), NormalParamExtractor()), inputs.keys, ["loc", "scale"]
@@ -277,9 +274,8 @@ def _sac(cfg: DictConfig, env: EnvBase, record_behaviour: bool = False) -> Algor
     )
     loss.make_value_estimator(gamma=cfg.gamma)
     low, high = env.action_spec.space.low, env.action_spec.space.high
-    return Algorithm(loss, actor, _collecting_actor(actor, env, record_behaviour), _soft_update(cfg, loss), _no_anneal,
-                     normalizer=inputs.norm, log_prob=_actor_log_prob(actor),
-                     random_log_prob=-float(torch.log(high - low).sum()))
+    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm,
+                     log_prob=_actor_log_prob(actor), random_log_prob=-float(torch.log(high - low).sum()))
 
 
 def spread_entropy(num_actions: int, spread: float) -> float:
@@ -296,7 +292,7 @@ def _target_entropy(cfg: DictConfig, num_actions: int) -> str | float:
     return "auto" if spread is None else spread_entropy(num_actions, spread)
 
 
-def _discrete_sac(cfg: DictConfig, env: EnvBase, record_behaviour: bool = False) -> Algorithm:
+def _discrete_sac(cfg: DictConfig, env: EnvBase) -> Algorithm:
     inputs, num_actions = _Inputs(cfg, env), _action_dim(env)
     actor = ProbabilisticActor(
         TensorDictModule(inputs.net(num_actions, cfg), inputs.keys, ["logits"]), in_keys=["logits"],
@@ -308,9 +304,8 @@ def _discrete_sac(cfg: DictConfig, env: EnvBase, record_behaviour: bool = False)
         target_entropy_weight=cfg.target_entropy_weight, target_entropy=_target_entropy(cfg, num_actions),
     )
     loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, _collecting_actor(actor, env, record_behaviour), _soft_update(cfg, loss), _no_anneal,
-                     normalizer=inputs.norm, log_prob=_actor_log_prob(actor),
-                     random_log_prob=-math.log(num_actions))
+    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm,
+                     log_prob=_actor_log_prob(actor), random_log_prob=-math.log(num_actions))
 
 
 #: name -> (builder, whether it needs discrete actions)
@@ -334,6 +329,7 @@ def build_algorithm(cfg: DictConfig, env: EnvBase, *, record_behaviour: bool = F
     if discrete != is_discrete(env):
         kind = "discrete" if discrete else "continuous"
         raise ValueError(f"algo={cfg.name} needs {kind} actions, but this env's actions are not {kind}.")
-    if cfg.name in ("sac", "discrete_sac"):
-        return builder(cfg, env, record_behaviour)
-    return builder(cfg, env)
+    algo = builder(cfg, env)
+    if record_behaviour and isinstance(algo.exploration_policy, ProbabilisticActor):
+        algo.exploration_policy = _recording_actor(algo.exploration_policy, env)
+    return algo

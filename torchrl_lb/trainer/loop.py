@@ -251,7 +251,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
 
     method = METHODS[cfg.method.name]
     spec_env = env_factory(cfg.env)()
-    algo = build_algorithm(cfg.algo, spec_env, record_behaviour=cfg.method.name == "retrace")
+    algo = build_algorithm(cfg.algo, spec_env, record_behaviour=method.behaviour)
     spec_env.close()
     _use_end_of_life(algo, cfg.env, method.sequences)
     rb = replay_buffer(cfg)
@@ -284,7 +284,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     for data in collector:
         counters["next_traj_id"] = _shift_traj_ids(data, traj_offset, counters.get("next_traj_id", 0))
         algo.observe(data)
-        if cfg.method.name == "retrace":
+        if method.behaviour:
             fill_behaviour_log_prob(algo, data)
         rb.extend(data if method.multi_step else data.reshape(-1))  # MultiStepTransform needs the time dim
         frames = counters["frames"] = counters["frames"] + data.numel()

@@ -51,6 +51,10 @@ class Method:
     target_bound: bool = False  # the loss's target is lower bounded (LowerBoundedTDEstimator)
     multi_step: bool = False  # n-step transitions (MultiStepTransform)
     sequences: bool = False  # the buffer samples sub-trajectories (SliceSampler)
+    behaviour: bool = False  # the collecting policy's log mu(a | s) is stored (Retrace)
+    # Q(s, a) or pi(a | s) of the action taken is read after the loss ran: the buffer keeps a copy of the stored
+    # action (DQNLoss replaces "action" by the greedy one in the copy its estimator sees)
+    stored_action: bool = False
 
 
 METHODS: dict[str, Method] = {
@@ -62,13 +66,10 @@ METHODS: dict[str, Method] = {
     "nstep": Method(multi_step=True),
     "nstep_lb_dr": Method(multi_step=True, return_bound=True, target_bound=True),
     "td_lambda": Method(sequences=True),
-    "retrace": Method(sequences=True),
-    "opt_tight": Method(sequences=True),
-    "q_lb": Method(return_bound=True),
+    "retrace": Method(sequences=True, behaviour=True, stored_action=True),
+    "opt_tight": Method(sequences=True, stored_action=True),
+    "q_lb": Method(return_bound=True, stored_action=True),
 }
-
-#: Methods that read the stored action after the loss has run (Q'(s, a) and pi(a | s) of the action taken).
-STORED_ACTION_METHODS = ("retrace", "opt_tight", "q_lb")
 
 #: Algorithms whose target policy has a log-probability at the stored actions (Retrace's traces). DDPG's and
 #: TD3's deterministic continuous actors have density 0 there: their Retrace is the one-step target.
@@ -108,11 +109,8 @@ def check_method(cfg: DictConfig) -> None:
         raise ValueError(f"method=retrace needs a target policy with a log-probability ({', '.join(RETRACE_ALGORITHMS)}); "
                          f"{cfg.algo.name}'s deterministic actor has density 0 at a stored continuous action, so "
                          "every trace would be 0 (the one-step target).")
-    if name == "opt_tight" and cfg.method.n_steps < 1:
+    if "n_steps" in cfg.method and cfg.method.n_steps < 1:
         raise ValueError(f"method.n_steps must be positive, got {cfg.method.n_steps}.")
-    if name == "nstep" or name == "nstep_lb_dr":
-        if cfg.method.n_steps < 1:
-            raise ValueError(f"method.n_steps must be positive, got {cfg.method.n_steps}.")
 
 
 def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
@@ -133,15 +131,14 @@ def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
         rb = TensorDictReplayBuffer(**kwargs)
     if cfg.env.get("kind") == "atari":
         rb.append_transform(StoreNextFrameOnly())  # each stacked observation stored once
-    if cfg.method.name in STORED_ACTION_METHODS:  # DQNLoss replaces "action" by the greedy one in its copy
+    if method.stored_action:  # copied at sample time
         rb.append_transform(RenameTransform(["action"], [STORED_ACTION_KEY], create_copy=True))
+    terminated = cfg.env.get("terminated_key") or "terminated"  # Atari: a life loss ends the return
     if method.return_bound:
-        terminated = cfg.env.get("terminated_key") or "terminated"  # Atari: a life loss ends the return
         rb.append_transform(DiscountedReturnToGo(
             cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
         ))
     if method.multi_step:  # written first (a Compose inverts in reverse): n-step rows, then flattened
-        terminated = cfg.env.get("terminated_key") or "terminated"
         for transform in multi_step_transforms(cfg.method.n_steps, cfg.algo.gamma, terminated_key=terminated):
             rb.append_transform(transform)
     return rb
