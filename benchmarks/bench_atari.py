@@ -33,9 +33,9 @@ def bytes_per_transition() -> dict[str, int]:
     rollout = env.rollout(64, break_when_any_done=False)
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(64))
     rb.append_transform(StoreNextFrameOnly())
-    rb.append_transform(DiscountedReturnToGo(0.99, terminated_key=("next", END_OF_LIFE_KEY)))
+    DiscountedReturnToGo(0.99, terminated_key=("next", END_OF_LIFE_KEY)).attach(rb)
     rb.extend(rollout)
-    stored = rb._storage._storage
+    stored = rb.storage[:]
     return {str(key): stored.get(key)[0].numel() * stored.get(key).element_size()
             for key in stored.keys(True, True)}
 

@@ -53,7 +53,7 @@ def minimal_loop(cfg, method: str, log_dir: str) -> tuple[float, float]:
     loss.make_value_estimator(gamma=algo.gamma)
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(algo.buffer_size), batch_size=algo.batch_size)
     if method == "lb_dr":
-        rb.append_transform(DiscountedReturnToGo(algo.gamma))
+        DiscountedReturnToGo(algo.gamma).attach(rb)
         lower_bound(loss, rb)
     updater = HardUpdate(loss, value_network_update_interval=algo.target_update_interval)
     optim = torch.optim.Adam(loss.parameters(), lr=algo.lr, eps=algo.adam_eps)

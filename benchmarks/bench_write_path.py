@@ -24,7 +24,12 @@ GAMMA = 0.98
 
 
 def buffer(capacity_items: int, transform=None) -> TensorDictReplayBuffer:
-    return TensorDictReplayBuffer(storage=LazyTensorStorage(capacity_items), transform=transform)
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(capacity_items))
+    if isinstance(transform, DiscountedReturnToGo):
+        return transform.attach(rb)  # its writer fills the bounds where the rows land
+    if transform is not None:
+        rb.append_transform(transform)
+    return rb
 
 
 def cycle(rb: TensorDictReplayBuffer, batches: list) -> callable:

@@ -61,7 +61,7 @@ def test_reward_clipping_and_the_unclipped_score():
 def test_each_stack_is_stored_once_and_rebuilt_exactly(rollout):
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), transform=StoreNextFrameOnly(), batch_size=300)
     rb.extend(rollout.clone())
-    stored = rb._storage._storage
+    stored = rb.storage[:]
     assert ("next", "pixels") not in stored.keys(True) and stored["next", "pixels_newest"].shape[-3:] == (1, 84, 84)
     pixel_bytes = sum(stored.get(key)[0].numel() * stored.get(key).element_size()
                       for key in ("pixels", ("next", "pixels_newest")))
@@ -85,7 +85,7 @@ def test_life_loss_ends_the_stored_return(rollout):
     """Reference: segments end at every end-of-life (terminated); the unfinished tail has no bound."""
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(1000), batch_size=10)
     rb.append_transform(StoreNextFrameOnly())
-    rb.append_transform(DiscountedReturnToGo(GAMMA, terminated_key=("next", END_OF_LIFE_KEY)))
+    DiscountedReturnToGo(GAMMA, terminated_key=("next", END_OF_LIFE_KEY)).attach(rb)
     for start in range(0, 300, 37):  # episodes split across writes
         rb.extend(rollout[start:start + 37].clone())
     eol = rollout["next", END_OF_LIFE_KEY].squeeze(-1).tolist()
@@ -97,7 +97,7 @@ def test_life_loss_ends_the_stored_return(rollout):
             running, seen_end = 0.0, True
         running = reward[t] + GAMMA * running
         expected[t] = running if seen_end else -math.inf
-    got = rb._storage._storage[LOWER_BOUND_KEY][:300].reshape(-1).tolist()
+    got = rb.storage[:][LOWER_BOUND_KEY][:300].reshape(-1).tolist()
     assert got[-1] == -math.inf
     assert all(g == e or abs(g - e) < 1e-4 for g, e in zip(got, expected))
 

@@ -38,7 +38,7 @@ def reference_bounds(stored) -> dict[tuple[int, int], float]:
 def collect_into_bounded_buffer(collector):
     """Every row the collector yields, written through DiscountedReturnToGo; the stored rows."""
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(5000))
-    rb.append_transform(DiscountedReturnToGo(GAMMA))
+    DiscountedReturnToGo(GAMMA).attach(rb)
     try:
         for data in collector:
             rb.extend(data.reshape(-1))

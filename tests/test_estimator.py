@@ -123,3 +123,33 @@ def test_per_kind_diagnostics_split_frac_bound_higher():
     assert float(est.diagnostics["frac_bound_higher"]) == 0.5
     assert float(est.diagnostics["frac_return_bound_higher"]) == 0.25
     assert float(est.diagnostics["frac_goal_bound_higher"]) == 0.25
+
+
+@pytest.mark.parametrize("alpha", [0.0, 0.5, 1.0])
+@pytest.mark.parametrize("bad", [math.nan, INF])
+def test_nan_or_positive_infinite_bounds_are_refused(bad, alpha):
+    """NaN or +inf in a batch would make the loss NaN, even with alpha = 0 (0 * inf): a clear error instead."""
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None, alpha=alpha)
+    data = batch([1.0, 1.0], [False, False], bound=[-INF, bad])
+    with pytest.raises(ValueError, match="NaN or \\+inf"):
+        estimate(est, data, [1.0, 1.0])
+
+
+def test_required_bound_missing_is_an_error():
+    """lower_bound(loss, rb) on a buffer that makes bounds sets require_bound: a batch that lost the key (a
+    sample-time ExcludeTransform, say) raises instead of training silently without the bound."""
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None, require_bound=True)
+    with pytest.raises(KeyError, match="dropped it"):
+        estimate(est, batch([1.0], [False]), [1.0])
+
+
+def test_wider_bound_is_narrowed_toward_minus_infinity():
+    """A float64 bound against a float32 target is rounded down, never up."""
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    value = 0.1 + 1e-12  # float32(0.1) is above 0.1 + 1e-12
+    data = batch([-10.0], [True], bound=[value])
+    data.set(LOWER_BOUND_KEY, torch.tensor([[value]], dtype=torch.float64))
+    got = estimate(est, data, [0.0])
+    assert got.dtype == torch.float32 and float(got) <= value
+    assert float(got) == pytest.approx(value, rel=1e-6)
+    assert torch.tensor(value, dtype=torch.float32).item() > value  # round-to-nearest would have risen

@@ -106,7 +106,7 @@ def make_buffer(capacity: int = 10_000, *, storage=LazyTensorStorage, rtg: bool 
                 **kwargs):
     rb = HindsightReplayBuffer(reward_fn, GAMMA, storage=storage(capacity), batch_size=batch_size, **kwargs)
     if rtg:
-        rb.append_transform(DiscountedReturnToGo(GAMMA))
+        DiscountedReturnToGo(GAMMA).attach(rb)
     return rb
 
 
@@ -216,7 +216,7 @@ def test_wrap_around_never_relabels_from_overwritten_slots():
         rb.extend(sim.batch(5))
         if len(rb):
             assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 64
-    assert rb._storage._is_full
+    assert len(rb) == rb.storage.max_size
 
 
 def test_rows_wait_for_their_episode_and_end_episodes_writes_the_rest():

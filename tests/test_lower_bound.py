@@ -23,11 +23,14 @@ def test_returns_loss_and_is_idempotent():
 def test_gamma_checked_against_replay_buffer_and_transforms():
     loss = make_ddpg()
     loss.make_value_estimator(gamma=GAMMA)
-    good = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(GAMMA))
+    good = DiscountedReturnToGo(GAMMA).attach(ReplayBuffer(storage=LazyTensorStorage(10)))
     lower_bound(loss, good)
-    bad = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.99))
+    bad = DiscountedReturnToGo(0.99).attach(ReplayBuffer(storage=LazyTensorStorage(10)))
     with pytest.raises(ValueError, match="gamma=0.99"):
         lower_bound(loss, bad)
+    not_attached = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(GAMMA))
+    with pytest.raises(RuntimeError, match=r"\.attach\(rb\)"):
+        lower_bound(loss, not_attached)
     with pytest.raises(ValueError, match="MultiStepTransform"):
         lower_bound(loss, Compose(DiscountedReturnToGo(GAMMA), MultiStepTransform(3, 0.5)))
     with pytest.raises(TypeError, match="bounds must be"):
@@ -61,7 +64,7 @@ def test_non_td0_estimator_raises_type_error():
 def test_bound_key_follows_the_buffer_and_mismatch_raises():
     loss = make_ddpg()
     loss.make_value_estimator(gamma=GAMMA)
-    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(GAMMA, bound_key="f"))
+    rb = DiscountedReturnToGo(GAMMA, bound_key="f").attach(ReplayBuffer(storage=LazyTensorStorage(10)))
     lower_bound(loss, rb)
     assert loss.value_estimator.tensor_keys.lower_bound == "f"
     with pytest.raises(ValueError, match="never see a bound"):
@@ -85,3 +88,11 @@ def test_hindsight_buffer_discount_and_key_are_checked():
     with pytest.raises(ValueError, match="bound_key"):
         lower_bound(loss, rb, bound_key="other")
     assert lower_bound(loss, rb).value_estimator.tensor_keys.lower_bound == "lower_bound"
+
+
+def test_a_buffer_that_makes_bounds_makes_them_required():
+    loss = make_ddpg()
+    loss.make_value_estimator(gamma=GAMMA)
+    assert not lower_bound(loss).value_estimator.require_bound
+    rb = DiscountedReturnToGo(GAMMA).attach(ReplayBuffer(storage=LazyTensorStorage(10)))
+    assert lower_bound(loss, rb).value_estimator.require_bound

@@ -23,7 +23,7 @@ from torchrl.data import (
 )
 from torchrl.envs import Compose, MultiStepTransform, Transform, TransformedEnv
 
-from torchrl_lb import LOWER_BOUND_KEY, WRITE_ID_KEY, DiscountedReturnToGo
+from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 
 from rtg_reference import (
     Batch,
@@ -56,6 +56,15 @@ def make_storage(kind, capacity, tmp_path):
     return LazyMemmapStorage(capacity, scratch_dir=tmp_path / f"mm{next(_mm_counter)}")
 
 
+def attached(rb):
+    """``rb`` with every DiscountedReturnToGo among its transforms attached (the transform in a Compose, as
+    TorchRL users write pipelines, then ``.attach(rb)`` so that it learns where rows land)."""
+    for t in list(rb.transform):
+        if isinstance(t, DiscountedReturnToGo):
+            t.attach(rb)
+    return rb
+
+
 def make_rb(cls, storage, capacity, tmp_path, transforms, attach="compose"):
     """A buffer whose write-time transforms are ``transforms`` (a list, Compose order)."""
     st = make_storage(storage, capacity, tmp_path)
@@ -72,13 +81,16 @@ def make_rb(cls, storage, capacity, tmp_path, transforms, attach="compose"):
         raise ValueError(cls)
     if attach == "transform":
         assert len(transforms) == 1
-        return ctor(storage=st, transform=transforms[0])
+        return attached(ctor(storage=st, transform=transforms[0]))
     if attach == "compose":
-        return ctor(storage=st, transform=Compose(*transforms))
-    if attach == "append":
+        return attached(ctor(storage=st, transform=Compose(*transforms)))
+    if attach == "append":  # the documented line: attach() appends the transform itself
         rb = ctor(storage=st)
         for t in transforms:
-            rb.append_transform(t)
+            if isinstance(t, DiscountedReturnToGo):
+                t.attach(rb)
+            else:
+                rb.append_transform(t)
         return rb
     raise ValueError(attach)
 
@@ -278,6 +290,7 @@ def _td1(rewards, dones, terms, traj=None):
 
 def test_hand_computed_single_env():
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    attached(rb)
     rb.extend(_td1([1.0], [False], [False]))
     assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF]
     rb.extend(_td1([2.0, 3.0, 5.0], [False, True, False], [False, True, False]))
@@ -288,15 +301,18 @@ def test_hand_computed_single_env():
 
 def test_hand_computed_truncation_floor():
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=-1.0))
+    attached(rb)
     rb.extend(_td1([1.0, 2.0], [False, True], [False, False]))
     assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.5, 1.0])
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    attached(rb)
     rb.extend(_td1([1.0, 2.0], [False, True], [False, False]))
     assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF]
 
 
 def test_hand_computed_interleaved_traj_ids():
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    attached(rb)
     # ids 7 and 3 interleaved; 7 terminates in the second batch
     rb.extend(_td1([1.0, 10.0, 2.0], [False, False, False], [False, False, False], traj=[7, 3, 7]))
     rb.extend(_td1([20.0, 4.0], [False, True], [False, True], traj=[3, 7]))
@@ -314,7 +330,7 @@ def test_random_layouts(seed, tmp_path):
     cls, storage, attach = COMBOS[seed % len(COMBOS)]
     rng = random.Random(1_000_003 * seed + 17)
     lay = generate_layout(seed)
-    floor = rng.choice([None, None, 0.0, -1.0, -0.5, -3.0, 0.5])
+    floor = rng.choice([None, None, 0.0, -1.0, -0.5, -3.0])  # > 0 is refused on terminating tasks
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
     ctx = (
         f"seed={seed} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} traj={lay.has_traj} "
@@ -354,8 +370,11 @@ def test_single_transitions_add(seed, tmp_path):
 # --------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("seed", range(24))
-def test_multistep_one_step_returns(seed, tmp_path):
+@pytest.mark.parametrize("order", ["rtg_first", "multistep_first"])
+@pytest.mark.parametrize("seed", range(12))
+def test_multistep_one_step_returns(seed, order, tmp_path):
+    """Next to a MultiStepTransform, on either side of it in the list, the bound is the one-step return of
+    the rows MultiStep hands on (the ordering rule of earlier versions is gone)."""
     n = 3
     cls, storage, _ = COMBOS[(seed * 7) % len(COMBOS)]
     attach = "compose" if seed % 3 else "append"
@@ -374,7 +393,7 @@ def test_multistep_one_step_returns(seed, tmp_path):
     ctx = f"seed={seed} {cls}/{storage}/{attach} MultiStep(n={n}) layout={layout} N={lay.n_envs} gamma={lay.gamma} cap={cap}"
     rtg = DiscountedReturnToGo(lay.gamma, reward_floor=floor)
     ms = MultiStepTransform(n, lay.gamma)
-    rb = make_rb(cls, storage, cap, tmp_path, [rtg, ms], attach)
+    rb = make_rb(cls, storage, cap, tmp_path, [rtg, ms] if order == "rtg_first" else [ms, rtg], attach)
     ref = ReferenceBuffer(cap, lay.gamma, floor)
     delay = MultiStepDelay(n)
     for i, b in enumerate(lay.batches):
@@ -417,21 +436,6 @@ def test_multistep_custom_reward_key(seed, tmp_path):
         if out is not None:
             ref.extend(out)
         check(rb, ref, ctx=f"MultiStep custom reward key seed={seed} extend {i}", reward_key=keys["reward_key"])
-
-
-@pytest.mark.parametrize("attach", ["compose", "append"])
-def test_multistep_wrong_order_raises(attach, tmp_path):
-    lay = generate_layout(1, layout="t", T_max=20, n_batches=3)
-    holder = {}
-    with pytest.raises((ValueError, RuntimeError, TypeError)) as excinfo:
-        rtg = DiscountedReturnToGo(0.9)
-        ms = MultiStepTransform(3, 0.9)
-        holder["rb"] = make_rb("tdrb", "lazy", 100, tmp_path, [ms, rtg], attach)
-        for b in lay.batches:
-            holder["rb"].extend(batch_to_tensordict(b, has_traj=False))
-    assert "multistep" in str(excinfo.value).lower(), f"error does not name MultiStep: {excinfo.value}"
-    if "rb" in holder:
-        assert len(holder["rb"]) == 0, "data was written before the wrong-order error"
 
 
 # --------------------------------------------------------------------------------------------------
@@ -542,6 +546,7 @@ def test_bad_input_writes_nothing(seed, problem, tmp_path):
 
 def test_bad_input_add_nan(tmp_path):
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(20), transform=DiscountedReturnToGo(0.9))
+    attached(rb)
     lay = generate_layout(3, layout="add", n_envs=1, has_traj=False, p_term=1.0, n_batches=30)
     ref = ReferenceBuffer(20, 0.9)
     drive([rb], ref, lay, lay.batches[:10], "add")
@@ -818,27 +823,49 @@ def test_long_episodes(n_envs, gamma, floor, cap, tmp_path):
 # --------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("attach", ["transform", "append"])
-def test_one_instance_serves_one_buffer(attach):
+def test_one_instance_serves_one_buffer():
     t = DiscountedReturnToGo(0.5)
-    buffers = []
-    for _ in range(2):
-        if attach == "transform":
-            buffers.append(ReplayBuffer(storage=LazyTensorStorage(10), transform=t))
-        else:
-            buffers.append(ReplayBuffer(storage=LazyTensorStorage(10)))
-            buffers[-1].append_transform(t)
-    first, second = buffers
+    first = t.attach(ReplayBuffer(storage=LazyTensorStorage(10)))
+    second = ReplayBuffer(storage=LazyTensorStorage(10))
+    with pytest.raises(RuntimeError, match="already serves"):
+        t.attach(second)
     first.extend(_td1([1.0, 1.0], [False, False], [False, False]))
-    with pytest.raises(RuntimeError, match="another replay buffer"):
-        second.extend(_td1([5.0], [True], [True]))
-    assert len(second) == 0
     assert first.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF]
+
+
+@pytest.mark.parametrize("how", ["append_transform", "transform=", "Compose"])
+def test_not_attached_raises_with_the_line_to_write(how):
+    """A transform alone gets no handle on its buffer: the old one-liner fails and names the right one."""
+    rtg = DiscountedReturnToGo(0.5)
+    if how == "append_transform":
+        rb = ReplayBuffer(storage=LazyTensorStorage(10))
+        rb.append_transform(rtg)
+    elif how == "transform=":
+        rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=rtg)
+    else:
+        rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=Compose(MultiStepTransform(2, 0.5), rtg))
+    with pytest.raises(RuntimeError, match=r"DiscountedReturnToGo\(gamma\)\.attach\(rb\)"):
+        rb.extend(_td1([1.0], [True], [True]))
+    assert len(rb) == 0
+
+
+def test_attach_keeps_cursor_and_stores_rows_as_written():
+    """Attaching to a buffer that already holds rows: the writer carries on from TorchRL's cursor, old rows
+    keep no bound (their column is created with -inf, never TorchRL's default 0.0)."""
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10))
+    rb.extend(_td1([-1.0, -1.0, -1.0], [False, False, True], [False, False, True]))
+    rtg = DiscountedReturnToGo(0.5)
+    assert rtg.attach(rb) is rb and rtg in list(rb.transform)
+    rb.extend(_td1([-2.0, -2.0], [False, True], [False, True]))
+    assert len(rb) == 5
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF] * 3 + [-3.0, -2.0]
+    assert rb[:]["index"].tolist() == list(range(5))
 
 
 def test_empty_then_continue_gives_exact_bounds():
     """After rb.empty() the old rows are gone: the episode's later rows still get their exact bound."""
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    attached(rb)
     rb.extend(_td1([1.0, 1.0, 1.0], [False] * 3, [False] * 3))
     rb.empty()
     rb.extend(_td1([2.0, 4.0], [False, True], [False, True]))
@@ -846,52 +873,188 @@ def test_empty_then_continue_gives_exact_bounds():
     assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([2.0 + 0.5 * 4.0, 4.0])
 
 
-def test_rows_not_stored_where_predicted_raise():
-    """A transform that runs after it on write and drops rows breaks the slot prediction: fail loudly."""
+class DropFirstRow(Transform):
+    def _inv_call(self, tensordict):
+        return tensordict[1:]
 
-    class DropFirstRow(Transform):
-        def _inv_call(self, tensordict):
-            return tensordict[1:]
 
-    rb = ReplayBuffer(
-        storage=LazyTensorStorage(20), transform=Compose(DropFirstRow(), DiscountedReturnToGo(0.5))
-    )
-    rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))
-    with pytest.raises(RuntimeError, match="not stored where"):
-        rb.extend(_td1([1.0], [True], [True]))
+@pytest.mark.parametrize("order", ["before", "after"])
+def test_rows_are_bounded_as_stored(order):
+    """A write-time transform that changes the rows, on either side of it in the list: the bounds are those of
+    the rows as stored (the writer sees them after every transform)."""
+    rtg = DiscountedReturnToGo(0.5)
+    transforms = (DropFirstRow(), rtg) if order == "before" else (rtg, DropFirstRow())
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(20), transform=Compose(*transforms)))
+    rb.extend(_td1([9.0, 1.0, 1.0], [False] * 3, [False] * 3))  # 9.0 is dropped
+    rb.extend(_td1([9.0, 2.0], [False, True], [False, True]))  # 9.0 is dropped
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1 + 0.5 + 0.5, 1 + 1.0, 2.0])
 
 
 def test_unsupported_writer_and_storage_raise():
     from torchrl.data import TensorDictMaxValueWriter
 
-    td = _td1([1.0], [True], [True])
-    td["reward"] = td["next", "reward"]
-    rb = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(10), writer=TensorDictMaxValueWriter(rank_key="reward"),
-        transform=DiscountedReturnToGo(0.5),
-    )
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10), writer=TensorDictMaxValueWriter(rank_key="reward"))
     with pytest.raises(TypeError, match="round-robin"):
-        rb.extend(td)
-    assert len(rb) == 0
-    rb = ReplayBuffer(storage=LazyTensorStorage(10, ndim=2), transform=DiscountedReturnToGo(0.5))
+        DiscountedReturnToGo(0.5).attach(rb)
+    rb = ReplayBuffer(storage=LazyTensorStorage(10, ndim=2))
     with pytest.raises(TypeError, match="1-D"):
-        rb.extend(td.unsqueeze(0))
+        DiscountedReturnToGo(0.5).attach(rb)
+    with pytest.raises(TypeError, match="replay buffer"):
+        DiscountedReturnToGo(0.5).attach(LazyTensorStorage(10))
 
 
 def test_called_outside_a_buffer_raises():
-    with pytest.raises(RuntimeError, match="inside a replay buffer"):
+    with pytest.raises(RuntimeError, match="attach"):
         DiscountedReturnToGo(0.5).inv(_td1([1.0], [True], [True]))
 
 
 def test_integer_and_bfloat16_rewards_give_float_bounds():
     for dtype in (torch.int64, torch.bfloat16):
         rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+        attached(rb)
         td = _td1([-1.0, -1.0, -1.0], [False, False, True], [False, False, True])
         td["next", "reward"] = td["next", "reward"].to(dtype)
         rb.extend(td)
         bound = rb[:][LOWER_BOUND_KEY]
-        assert bound.is_floating_point()
+        assert bound.dtype == torch.float32
         assert bound.reshape(-1).tolist() == pytest.approx([-1.75, -1.5, -1.0])
+
+
+@pytest.mark.parametrize("dtype", [torch.float16, torch.bfloat16])
+def test_half_precision_rewards_never_raise_the_bound(dtype):
+    """Half-precision rewards: the bound is stored in float32, rounded toward -inf from the float64 return,
+    and stays finite where float16 itself would overflow (a return above 65504)."""
+    gamma, n = 0.999, 400
+    rewards = torch.full((n,), 300.0).to(dtype)  # the float64 return is about 99 000: +inf in float16
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(n), transform=DiscountedReturnToGo(gamma)))
+    td = _td1([0.0] * n, [False] * (n - 1) + [True], [False] * (n - 1) + [True])
+    td["next", "reward"] = rewards.view(n, 1)
+    rb.extend(td)
+    bound = rb[:][LOWER_BOUND_KEY].reshape(-1)
+    assert bound.dtype == torch.float32 and torch.isfinite(bound).all()
+    exact = [0.0] * n
+    ret = 0.0
+    for t in range(n - 1, -1, -1):  # the float64 return of the stored (half-precision) rewards
+        ret = float(rewards[t]) + gamma * ret
+        exact[t] = ret
+    assert all(b <= e for b, e in zip(bound.double().tolist(), exact))
+    assert bound.double().tolist() == pytest.approx(exact, rel=1e-6)
+    assert float(bound[0]) > float(torch.finfo(torch.float16).max)
+
+
+def test_positive_reward_floor_on_terminating_episodes_is_refused():
+    """reward_floor > 0 is valid only if no episode terminates (after a termination the rewards are 0)."""
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.9, reward_floor=1.0)))
+    rb.extend(_td1([1.0, 1.0], [False, True], [False, False]))  # truncation only: accepted
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.0 + 0.9 * 10.0, 10.0])
+    with pytest.raises(ValueError, match="reward_floor"):
+        rb.extend(_td1([1.0, 1.0], [False, True], [False, True]))
+    assert len(rb) == 2
+
+
+@pytest.mark.parametrize("invert", [False, True])
+def test_sample_time_reward_rewrite(invert):
+    """A reward transform at sample time would leave the bound in raw units: refused. At write time (inverted)
+    it is applied to the stored rows, and the bound follows."""
+    from torchrl.envs import RewardScaling
+
+    rb = DiscountedReturnToGo(0.5).attach(TensorDictReplayBuffer(storage=LazyTensorStorage(10)))
+    rb.append_transform(RewardScaling(0.0, 10.0, in_keys=[("next", "reward")]), invert=invert)
+    td = _td1([1.0, 1.0], [False, True], [False, True])
+    if not invert:
+        with pytest.raises(ValueError, match="invert=True"):
+            rb.extend(td)
+        assert len(rb) == 0
+        return
+    rb.extend(td)
+    stored_rows = rb.storage[:]
+    assert stored_rows["next", "reward"].reshape(-1).tolist() == [10.0, 10.0]
+    assert stored_rows[LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([15.0, 10.0])
+
+
+@pytest.mark.parametrize("drop", ["exclude", "select"])
+def test_sample_time_drop_of_the_bound_is_refused(drop):
+    from torchrl.envs import ExcludeTransform, SelectTransform
+
+    rb = DiscountedReturnToGo(0.5).attach(TensorDictReplayBuffer(storage=LazyTensorStorage(10)))
+    rb.append_transform(ExcludeTransform(LOWER_BOUND_KEY) if drop == "exclude" else SelectTransform("next"))
+    with pytest.raises(ValueError, match="drops or rewrites the bound"):
+        rb.extend(_td1([1.0], [True], [True]))
+    # excluding it at write time only (inverse=True) cannot drop it: the writer adds it after the transforms
+    rb = DiscountedReturnToGo(0.5).attach(TensorDictReplayBuffer(storage=LazyTensorStorage(10)))
+    rb.append_transform(ExcludeTransform(LOWER_BOUND_KEY, inverse=True))
+    rb.extend(_td1([1.0], [True], [True]))
+    assert rb.sample(1)[LOWER_BOUND_KEY].item() == 1.0
+
+
+def test_trajectory_ids_never_meet_position_ids():
+    """Batches with and without trajectory ids are never joined into one episode."""
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5)))
+    rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))  # by position: env 0
+    with pytest.raises(ValueError, match="trajectory ids"):
+        rb.extend(_td1([4.0], [True], [True], traj=[0]))  # trajectory 0 is another episode
+    assert len(rb) == 2 and rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF]
+    rb.extend(_td1([2.0], [True], [True]))  # env 0 goes on
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.0 + 0.5 + 0.5, 1.0 + 1.0, 2.0])
+    rb.extend(_td1([4.0], [True], [True], traj=[0]))  # nothing pending: trajectory ids from now on
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[-1] == 4.0
+
+
+def test_three_dim_batches_without_trajectory_ids_are_refused():
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5)))
+    td = _td1([1.0] * 8, [False] * 8, [False] * 8).reshape(2, 2, 2)
+    with pytest.raises(ValueError, match="trajectory ids"):
+        rb.extend(td)
+    td["collector", "traj_ids"] = torch.arange(8).reshape(2, 2, 2)
+    rb.extend(td)  # with ids, any layout
+    assert len(rb) == 2
+
+
+def test_old_checkpoint_without_the_bound_column(tmp_path):
+    """A buffer saved before the bound was added: it loads, the old rows carry no bound (-inf, not 0.0), and
+    new episodes get exact bounds."""
+    plain = TensorDictReplayBuffer(storage=LazyTensorStorage(10))
+    plain.extend(_td1([-1.0, -1.0], [False, True], [False, True]))
+    plain.dumps(tmp_path / "old")
+    state = plain.state_dict()
+    for restore in ("loads", "load_state_dict"):
+        rb = DiscountedReturnToGo(0.5).attach(TensorDictReplayBuffer(storage=LazyTensorStorage(10)))
+        rb.loads(tmp_path / "old") if restore == "loads" else rb.load_state_dict(state)
+        rb.extend(_td1([-1.0, -1.0], [False, True], [False, True]))
+        assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF, -1.5, -1.0], restore
+
+
+def test_memmap_storage_without_the_bound_column_is_a_clear_error(tmp_path):
+    rb = TensorDictReplayBuffer(storage=LazyMemmapStorage(10, scratch_dir=tmp_path / "mm"))
+    rb.extend(_td1([-1.0], [True], [True]))
+    DiscountedReturnToGo(0.5).attach(rb)
+    with pytest.raises(RuntimeError, match="without the bound column"):
+        rb.extend(_td1([-1.0], [True], [True]))
+    assert len(rb) == 1
+
+
+def test_never_terminating_task_warns_once(monkeypatch):
+    from torchrl_lb.data import ReturnToGoWriter
+
+    monkeypatch.setattr(ReturnToGoWriter, "unbounded_warning_after", 6)
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(50), transform=DiscountedReturnToGo(0.5)))
+    truncated = _td1([-1.0] * 3, [False, False, True], [False, False, False])
+    with pytest.warns(UserWarning, match="reward_floor="):
+        for _ in range(3):
+            rb.extend(truncated)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rb.extend(truncated)  # once only
+    # with a floor, or once an episode has terminated, no warning
+    for floor, td in ((-1.0, truncated), (None, _td1([-1.0], [True], [True]))):
+        rb = attached(ReplayBuffer(storage=LazyTensorStorage(50), transform=DiscountedReturnToGo(0.5, reward_floor=floor)))
+        rb.extend(td)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            for _ in range(4):
+                rb.extend(truncated)
 
 
 def test_termination_without_done_ends_the_return():
@@ -900,6 +1063,7 @@ def test_termination_without_done_ends_the_return():
         storage=LazyTensorStorage(10),
         transform=DiscountedReturnToGo(0.5, terminated_key=("next", "end_of_life")),
     )
+    attached(rb)
     td = _td1([1.0, 1.0, 1.0], [False, False, True], [False, False, True])
     td["next", "end_of_life"] = torch.tensor([False, True, True]).view(3, 1)
     rb.extend(td)
@@ -912,6 +1076,7 @@ def test_reset_is_never_stitched_to_an_unfinished_episode(traj, floor):
     """A row flagged ``is_init`` starts a new episode: earlier unfinished rows of the same env (e.g. after a
     collector reset, or a resumed run with a fresh collector reusing trajectory ids) are closed as truncated."""
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=floor))
+    attached(rb)
     first = _td1([1.0, 1.0], [False, False], [False, False], traj=[0, 0] if traj else None)
     first["is_init"] = torch.tensor([True, False])
     rb.extend(first)
@@ -926,11 +1091,9 @@ def test_reset_is_never_stitched_to_an_unfinished_episode(traj, floor):
 def test_multistep_appended_later_is_taken_into_account():
     gamma = 0.5
     rtg = DiscountedReturnToGo(gamma)
-    rb = ReplayBuffer(storage=LazyTensorStorage(50))
-    rb.append_transform(rtg)
+    rb = rtg.attach(ReplayBuffer(storage=LazyTensorStorage(50)))
     rb.extend(_td1([1.0], [False], [False]))
-    # Appending puts MultiStep after it in the list: its inv now runs first, as the documented order wants.
-    rb.insert_transform(1, MultiStepTransform(2, gamma))
+    rb.append_transform(MultiStepTransform(2, gamma))  # either side of it: the writer sees stored rows
     rb.extend(_td1([1.0] * 6, [False] * 5 + [True], [False] * 5 + [True]))
     rb.extend(_td1([1.0] * 3, [False] * 3, [False] * 3))
     got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
@@ -939,63 +1102,58 @@ def test_multistep_appended_later_is_taken_into_account():
 
 
 def test_dim_extend_other_than_zero_raises():
-    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5), dim_extend=1)
+    rb = ReplayBuffer(storage=LazyTensorStorage(10), dim_extend=1)
     with pytest.raises(TypeError, match="dim_extend"):
-        rb.extend(_td1([1.0, 1.0], [False, True], [False, True]).unsqueeze(0))
+        DiscountedReturnToGo(0.5).attach(rb)
 
 
-def test_recovers_after_a_failed_write():
-    rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+def test_failed_write_never_stitches_across_the_gap():
+    """If the storage refuses a batch, the episodes in it have a gap: their earlier rows keep no bound, and the
+    episodes written afterwards are exact."""
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5)))
     rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))
-    # Slot 2 may hold stale memory that looks like the next write id (it did, in a full test run): the
-    # transform must not take it for a successful write.
-    rb.storage._storage[WRITE_ID_KEY][2] = 2
     bad = _td1([1.0], [False], [False])
     bad["observation"] = torch.zeros(1, 3)  # the storage holds [1]-shaped observations: the write fails
     with pytest.raises(Exception):
         rb.extend(bad)
-    good = _td1([2.0, 2.0], [False, True], [False, True])
-    with pytest.raises(RuntimeError, match="not stored where"):
-        rb.extend(good)
-    rb.extend(good)
+    rb.extend(_td1([2.0, 2.0], [False, True], [False, True]))
     got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
-    assert got[-2:] == pytest.approx([3.0, 2.0])
-    # The first two rows' episode was dropped: no bound, never a wrong one. (Slot 2 holds whatever TorchRL
-    # left there when its write failed.)
     assert got[:2] == [NEG_INF, NEG_INF]
+    assert got[-2:] == pytest.approx([3.0, 2.0])
 
 
 def test_non_tensordict_data_raises():
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5))
+    attached(rb)
     with pytest.raises(TypeError, match="TensorDict"):
         rb.extend(torch.zeros(3))
 
 
-def test_tensor_path_for_accelerator_storage(monkeypatch):
-    """Storage on an accelerator is written with tensor indexing instead of the NumPy kernel: run that path
-    on the CPU (no GPU in CI) by handing it tensors, over an overwrite, and compare with the NumPy path."""
-
-    def as_tensor(buffer, key):
-        return buffer._storage._storage.get(key).view(-1)
-
-    results = []
-    for column in (DiscountedReturnToGo._column, as_tensor):
-        monkeypatch.setattr(DiscountedReturnToGo, "_column", staticmethod(column))
-        rb = ReplayBuffer(storage=LazyTensorStorage(4), transform=DiscountedReturnToGo(0.5))
-        rb.extend(_td1([1.0, 2.0, 3.0], [False] * 3, [False] * 3))
-        rb.extend(_td1([4.0, 5.0], [False, True], [False, True]))  # wraps: slot 0 now holds the last step
-        results.append(rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist())
-    assert results[0] == results[1]
+def test_wrap_around_never_back_fills_an_overwritten_slot():
+    """Slot 0 is overwritten by the episode's last step before the episode ends: its generation moved on, so
+    the back-fill of step 0's bound skips it."""
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(4), transform=DiscountedReturnToGo(0.5)))
+    rb.extend(_td1([1.0, 2.0, 3.0], [False] * 3, [False] * 3))
+    rb.extend(_td1([4.0, 5.0], [False, True], [False, True]))  # wraps: slot 0 now holds the last step
     # Returns of steps 1..4 are 5.125, 6.25, 6.5, 5; step 0's slot was overwritten by step 4.
-    assert results[1] == pytest.approx([5.0, 5.125, 6.25, 6.5])
+    assert rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([5.0, 5.125, 6.25, 6.5])
+
+
+def test_batch_larger_than_the_storage():
+    rb = attached(ReplayBuffer(storage=LazyTensorStorage(3), transform=DiscountedReturnToGo(0.5)))
+    rb.extend(_td1([1.0] * 5, [False] * 5, [False] * 5))  # rows 0 and 1 are overwritten in the same write
+    rb.extend(_td1([2.0], [True], [True]))
+    got = rb.storage[:][LOWER_BOUND_KEY].reshape(-1).tolist()  # slots: step 5, step 3, step 4
+    assert got == pytest.approx([2.0, 1.0 + 0.5 + 0.5, 1.0 + 1.0])
 
 
 @pytest.mark.parametrize("floor", [None, -1.0])
 def test_end_episodes_closes_pending_as_truncated(floor):
     rb = ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=floor))
+    attached(rb)
     rb.extend(_td1([1.0, 2.0], [False, False], [False, False], traj=[3, 3]))
     rb.extend(_td1([4.0], [False], [False], traj=[7]))
-    rtg = rb._transform[0]
+    rtg = rb.transform[0]
     rtg.end_episodes()
     assert rtg.num_pending == 0
     got = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()

@@ -2,18 +2,17 @@
 
 Two lines turn an off-policy TorchRL pipeline into its lower-bounded version::
 
-    rb.append_transform(DiscountedReturnToGo(gamma=0.99))   # bounds made at write time
+    DiscountedReturnToGo(gamma=0.99).attach(rb)             # bounds made at write time
     lower_bound(loss, rb)                                   # y <- max(f, r + gamma * Q'(s', a'))
 """
 from __future__ import annotations
 
-from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_ID_KEY
+from torchrl_lb._keys import LOWER_BOUND_KEY
 from torchrl_lb.objectives import LowerBoundedTDEstimator, lower_bound
 from torchrl_lb.transforms import DiscountedReturnToGo
 
 __all__ = [
     "LOWER_BOUND_KEY",
-    "WRITE_ID_KEY",
     "DiscountedReturnToGo",
     "LowerBoundedTDEstimator",
     "lower_bound",

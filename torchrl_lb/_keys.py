@@ -5,10 +5,6 @@ from __future__ import annotations
 #: ``-inf`` means "no bound known": ``max(f, y) = y`` leaves the Bellman target unchanged.
 LOWER_BOUND_KEY = "lower_bound"
 
-#: A per-transition stamp written by :class:`~torchrl_lb.DiscountedReturnToGo`. It lets the transform
-#: check, before back-filling a bound into storage, that the slot still holds the same transition.
-WRITE_ID_KEY = "_lower_bound_write_id"
-
 #: A copy of the stored action made at sample time, for methods that need ``Q(s, a)`` or ``pi(a | s)`` of the
 #: action actually taken: TorchRL's ``DQNLoss`` overwrites ``"action"`` with the greedy one before its
 #: estimator sees the batch.

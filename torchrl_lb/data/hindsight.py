@@ -271,7 +271,7 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         data.set(OFFSET_KEY, offsets)
         capacity = self._storage.max_size
         goal_rows = (index[her] + offset - 1) % capacity
-        stored = self._storage._storage
+        stored = self._storage.get(slice(None))  # views of the stored rows (the lookups below gather)
         expected_step = data[STEP_KEY].reshape(-1)[her] + offset - 1
         if not (torch.equal(stored[EPISODE_KEY][goal_rows], data[EPISODE_KEY].reshape(-1)[her])
                 and torch.equal(stored[STEP_KEY][goal_rows], expected_step)):
@@ -309,7 +309,8 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         reward for ``goal`` (``k = d`` at the latest: that is where the goal comes from)."""
         width = int(offset.max())
         ahead = torch.arange(width, device=rows.device)
-        slots = (rows[:, None] + ahead) % self._storage.max_size
+        # past the episode's end (masked below) the look-ahead may leave the stored rows: clamp it in
+        slots = ((rows[:, None] + ahead) % self._storage.max_size).clamp_max(len(self._storage) - 1)
         achieved = next_achieved[slots]  # [n, width, goal_dim]
         reached = self.reward_fn(achieved, goal[:, None].expand_as(achieved)).reshape(slots.shape)
         reached = (reached == self.success_reward) & (ahead < offset[:, None])

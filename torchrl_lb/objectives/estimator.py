@@ -31,10 +31,16 @@ class LowerBoundedTDEstimator(TD0Estimator):
     ``frac_return_bound_higher`` and ``frac_goal_bound_higher``: the share of the batch where that kind of
     bound exceeds the target (the paper's Figures 5 and 7).
 
+    A bound of ``NaN`` or ``+inf`` would make the loss NaN whatever ``alpha`` is: each batch is checked (one
+    reduction and a host sync) and such a batch raises. A bound wider than the target's dtype is narrowed
+    toward ``-inf``, so that it never rises.
+
     Keyword Args:
         gamma (float): the discount.
         value_network: as for :class:`~torchrl.objectives.value.TD0Estimator`.
         alpha (float): the mixing weight in ``[0, 1]``; ``1`` (default) is the plain ``max(f, y)``.
+        require_bound (bool): raise, rather than warn, when a batch has no bound (set by
+            :func:`torchrl_lb.lower_bound` when the buffer it is given makes bounds). Defaults to ``False``.
         **kwargs: the other :class:`~torchrl.objectives.value.TD0Estimator` arguments.
 
     Examples:
@@ -64,7 +70,8 @@ class LowerBoundedTDEstimator(TD0Estimator):
 
     default_keys = _AcceptedKeys
 
-    def __init__(self, *, gamma: float | torch.Tensor, value_network, alpha: float = 1.0, **kwargs) -> None:
+    def __init__(self, *, gamma: float | torch.Tensor, value_network, alpha: float = 1.0,
+                 require_bound: bool = False, **kwargs) -> None:
         alpha = float(alpha)
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}.")
@@ -73,6 +80,7 @@ class LowerBoundedTDEstimator(TD0Estimator):
             raise ValueError(f"gamma must be in [0, 1), got {gamma_value}.")
         super().__init__(gamma=gamma, value_network=value_network, **kwargs)
         self.alpha = alpha
+        self.require_bound = bool(require_bound)
         self.diagnostics: dict[str, torch.Tensor] = {}
         self._warned_missing = False
 
@@ -88,6 +96,12 @@ class LowerBoundedTDEstimator(TD0Estimator):
         )
         bound = tensordict.get(self.tensor_keys.lower_bound, None)
         if bound is None:
+            if self.require_bound:
+                raise KeyError(
+                    f"LowerBoundedTDEstimator: the replay buffer writes bounds under {self.tensor_keys.lower_bound!r}, "
+                    "but the batch the loss got has none: a sample-time transform (ExcludeTransform, "
+                    "SelectTransform, ...) or the sampling code dropped it. Keep that key in the sampled batch."
+                )
             if not self._warned_missing:
                 self._warned_missing = True
                 warnings.warn(
@@ -97,7 +111,12 @@ class LowerBoundedTDEstimator(TD0Estimator):
                 )
             self.diagnostics = {}
             return target
-        bound = bound.to(target.dtype).view_as(target)
+        bound = _as_lower_bound(bound, target.dtype).view_as(target)
+        if not bool((bound < torch.inf).all()):  # NaN or +inf: the loss would be NaN, whatever alpha
+            raise ValueError(
+                f"LowerBoundedTDEstimator: the batch carries NaN or +inf bounds under {self.tensor_keys.lower_bound!r} "
+                "(no lower bound of a finite value can be +inf; -inf means 'no bound'). Check what writes them."
+            )
         bounded_target = torch.maximum(bound, target)
         if self.alpha != 1.0:
             # lerp is exact at both ends: (y, y, a) -> y and (y, m, 1) -> m.
@@ -122,3 +141,12 @@ class LowerBoundedTDEstimator(TD0Estimator):
             "mean_target_before": before.mean(),
             "mean_target_after": after.mean(),
         }
+
+
+def _as_lower_bound(bound: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
+    """``bound`` in ``dtype``, rounded toward ``-inf`` when that is narrower, so that a bound never rises."""
+    narrow = bound.to(dtype)
+    if not bound.is_floating_point() or torch.finfo(dtype).bits >= torch.finfo(bound.dtype).bits:
+        return narrow
+    too_high = narrow.to(bound.dtype) > bound
+    return torch.where(too_high, torch.nextafter(narrow, torch.full_like(narrow, -torch.inf)), narrow)

@@ -13,6 +13,7 @@ from torchrl.objectives.value import TD0Estimator
 
 from torchrl_lb._keys import LOWER_BOUND_KEY
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
+from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
 __all__ = ["lower_bound", "install_estimator", "SUPPORTED_LOSSES"]
 
@@ -45,7 +46,7 @@ def lower_bound(
             discount (``DiscountedReturnToGo``, ``MultiStepTransform``), and the buffer itself if it makes bounds
             (``HindsightReplayBuffer``), must use the loss's, and the bound key
             must be the one its bound-making transforms write; a mismatch raises, since it would bound a
-            different objective or nothing at all.
+            different objective or nothing at all. If it makes bounds, a batch without one raises.
 
     Keyword Args:
         alpha (float): mixing weight of Eq. 6, in ``[0, 1]``. Defaults to ``1``: ``y <- max(f, y)``.
@@ -76,9 +77,15 @@ def lower_bound(
         )
     gamma = float(current.gamma)
     transforms = list(_transforms_of(bounds))
+    if isinstance(bounds, ReplayBuffer):
+        for transform in transforms:
+            if isinstance(transform, DiscountedReturnToGo) and transform.writer is None:
+                raise RuntimeError(transform.NOT_ATTACHED_ERR)
     _check_discounts(gamma, transforms)
     bound_key = _bound_key(bound_key, transforms)
-    install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, keys={"lower_bound": bound_key})
+    makes_bounds = any(hasattr(t, "bound_key") for t in transforms)
+    install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, require_bound=makes_bounds,
+                      keys={"lower_bound": bound_key})
     return loss
 
 
@@ -97,7 +104,7 @@ def install_estimator(loss: LossModule, estimator_class: type[TD0Estimator], *, 
     estimator = estimator_class(
         gamma=float(current.gamma),
         value_network=current.value_network,
-        device=current._device,
+        device=current.gamma.device,
         **{name: getattr(current, name) for name in _ESTIMATOR_SETTINGS},
         **kwargs,
     )
@@ -136,7 +143,7 @@ def _transforms_of(bounds: Any) -> Iterator[Transform]:
     if isinstance(bounds, ReplayBuffer):
         if hasattr(bounds, "gamma") and hasattr(bounds, "bound_key"):
             yield bounds  # a buffer that makes bounds itself (HindsightReplayBuffer)
-        bounds = getattr(bounds, "_transform", None) or bounds._init_transform
+        bounds = bounds.transform
     if isinstance(bounds, Compose):
         for child in bounds.transforms:
             yield from _transforms_of(child)

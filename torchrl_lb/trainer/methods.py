@@ -21,7 +21,7 @@ import torch
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
-from torchrl.envs import MultiStepTransform, RenameTransform
+from torchrl.envs import RenameTransform
 from torchrl.objectives import ValueEstimators
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo, lower_bound
@@ -32,7 +32,7 @@ from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimat
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 from torchrl_lb.trainer.algorithms import Algorithm
 from torchrl_lb.trainer.envs import goal_reward_fn
-from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, multi_step_transforms
+from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, ResettableMultiStep, multi_step_transforms
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
 
 __all__ = ["Method", "METHODS", "check_method", "replay_buffer", "install_method", "cut_episodes",
@@ -134,13 +134,13 @@ def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
     if method.stored_action:  # copied at sample time
         rb.append_transform(RenameTransform(["action"], [STORED_ACTION_KEY], create_copy=True))
     terminated = cfg.env.get("terminated_key") or "terminated"  # Atari: a life loss ends the return
-    if method.return_bound:
-        rb.append_transform(DiscountedReturnToGo(
-            cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
-        ))
-    if method.multi_step:  # written first (a Compose inverts in reverse): n-step rows, then flattened
+    if method.multi_step:  # n-step rows, then flattened (a Compose inverts in reverse)
         for transform in multi_step_transforms(cfg.method.n_steps, cfg.algo.gamma, terminated_key=terminated):
             rb.append_transform(transform)
+    if method.return_bound:  # computed on the rows as stored, after the n-step transforms
+        DiscountedReturnToGo(
+            cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
+        ).attach(rb)
     return rb
 
 
@@ -201,7 +201,5 @@ def cut_episodes(rb: TensorDictReplayBuffer) -> None:
     if isinstance(rb, HindsightReplayBuffer):
         rb.end_episodes()
     for transform in rb.transform:
-        if isinstance(transform, DiscountedReturnToGo):
+        if isinstance(transform, (DiscountedReturnToGo, ResettableMultiStep)):
             transform.end_episodes()
-        elif isinstance(transform, MultiStepTransform):
-            transform._buffer = None  # TorchRL keeps the last n_steps rows here; it has no public reset

@@ -7,6 +7,9 @@
   the terminal observation. A copy of the flag under another ``"next"`` key is gathered like the observation,
   and says whether the n-step next observation is terminal; the loss reads it as its ``terminated`` key.
 
+* :class:`ResettableMultiStep`: TorchRL's MultiStep with a way to drop the rows it holds back when the envs
+  are reset (their n-step returns would run into the new episodes).
+
 For a buffer, :func:`multi_step_transforms` gives the three in the order to append them.
 """
 from __future__ import annotations
@@ -15,7 +18,8 @@ from tensordict import NestedKey, TensorDictBase
 from torchrl.envs import MultiStepTransform
 from torchrl.envs.transforms import Transform
 
-__all__ = ["FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY", "multi_step_transforms"]
+__all__ = ["FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY", "ResettableMultiStep",
+           "multi_step_transforms"]
 
 #: Under ``"next"``: whether the (n-step) next observation of a row is terminal.
 N_STEP_TERMINATED_KEY = "n_step_terminated"
@@ -51,9 +55,18 @@ class KeepNextTermination(Transform):
         return tensordict
 
 
+class ResettableMultiStep(MultiStepTransform):
+    """:class:`~torchrl.envs.MultiStepTransform` that can forget the last ``n_steps`` rows it holds back."""
+
+    def end_episodes(self) -> None:
+        """Drops the held-back rows, e.g. before the collector's envs are reset: their n-step windows would
+        otherwise be completed with the next episodes' rows."""
+        self._buffer = None  # MultiStepTransform's own window of held-back rows
+
+
 def multi_step_transforms(n_steps: int, gamma: float, terminated_key: NestedKey = "terminated") -> list[Transform]:
-    """``[FlattenBatch, MultiStepTransform, KeepNextTermination]``: append them in this order (they run in
-    reverse on writes), after any transform that must see the one-step rows (e.g.
-    :class:`~torchrl_lb.DiscountedReturnToGo`), and set the loss's ``terminated`` key to
-    :data:`N_STEP_TERMINATED_KEY`."""
-    return [FlattenBatch(), MultiStepTransform(n_steps, gamma), KeepNextTermination(terminated_key)]
+    """``[FlattenBatch, ResettableMultiStep, KeepNextTermination]``: append them in this order (they run in
+    reverse on writes), and set the loss's ``terminated`` key to :data:`N_STEP_TERMINATED_KEY`. A
+    :class:`~torchrl_lb.DiscountedReturnToGo` attached to the same buffer reads the one-step reward MultiStep
+    keeps aside, wherever it sits in the list."""
+    return [FlattenBatch(), ResettableMultiStep(n_steps, gamma), KeepNextTermination(terminated_key)]
