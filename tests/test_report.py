@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from torchrl_lb.report import baseline_table, load_runs, main, mean_curve, summary_table
+from torchrl_lb.report import baseline_table, interval_table, load_runs, main, mean_curve, summary_table
 
 
 def _run(root: Path, method: str, seed: int, rows: list[tuple[int, float]]) -> None:
@@ -27,14 +27,15 @@ def test_table_against_hand_computation(sweep):
     runs = load_runs(sweep)
     assert len(runs) == 4
     steps, mean, std = mean_curve([r for r in runs if r.method == "lb_dr"])
-    assert steps.tolist() == [100, 200] and mean.tolist() == [6.0, 32.0] and std.tolist() == [1.0, 2.0]
+    assert steps.tolist() == [100, 200] and mean.tolist() == [6.0, 32.0]
+    assert std.tolist() == pytest.approx([2 ** 0.5, 8 ** 0.5])  # ddof=1: [5, 7] and [30, 34]
     table = summary_table(runs, threshold=12.0)
     # lb_dr: mean 6 at 100, 32 at 200; seeds reach 12 at 200 and 200. none: mean 1, 12, 22; seeds at 300, 200.
-    assert "| lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 | 200 (2/2 seeds reach it) |" in table
-    assert "| none | 2 | 300 | 22.00 +- 2.00 | 200 | 250 (2/2 seeds reach it) |" in table
+    assert "| lb_dr | 2 | 200 | 32.00 +- 2.83 | 200 | 200 (2/2 seeds reach it) |" in table
+    assert "| none | 2 | 300 | 22.00 +- 2.83 | 200 | 250 (2/2 seeds reach it) |" in table
     assert "not reached (0/2 seeds reach it)" in summary_table(runs, threshold=100.0)
-    assert "lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 | 200 (2/2" in summary_table(runs, threshold=30.0)
-    assert "none | 2 | 300 | 22.00 +- 2.00 | not reached | not reached (0/2" in summary_table(runs, threshold=30.0)
+    assert "lb_dr | 2 | 200 | 32.00 +- 2.83 | 200 | 200 (2/2" in summary_table(runs, threshold=30.0)
+    assert "none | 2 | 300 | 22.00 +- 2.83 | not reached | not reached (0/2" in summary_table(runs, threshold=30.0)
 
 
 def test_main_writes_plot_and_table(sweep, capsys):
@@ -58,8 +59,8 @@ def _task_run(root: Path, task: str, method: str, seed: int, scalars: dict[str, 
 def test_baseline_table_against_hand_computation(sweep):
     table = baseline_table(load_runs(sweep), "none")
     # none: mean 1, 12, 22 -> final 22, first reached at 300. lb_dr: mean 6, 32 (cut at 200) -> 22 at 200.
-    assert "| none | 2 | 300 | 22.00 +- 2.00 | 300 | 1.00 |" in table
-    assert "| lb_dr | 2 | 200 | 32.00 +- 2.00 | 200 | 0.67 |" in table
+    assert "| none | 2 | 300 | 22.00 +- 2.83 | 300 | 1.00 |" in table
+    assert "| lb_dr | 2 | 200 | 32.00 +- 2.83 | 200 | 0.67 |" in table
     assert "lb_dr: 1 of 2 runs still in progress or stopped early; its curve is cut at 200 frames" in table
     assert "unequal" not in table
 
@@ -77,12 +78,30 @@ def test_tasks_get_their_own_tables_panels_and_diagnostic_figures(tmp_path, caps
     table = baseline_table(runs, "her")
     push, slide = table.split("### Slide")
     # Push: her mean 0, 0.3, 0.5 -> final 0.5 at 30; lb_gd 0.2, 0.6, 0.8 -> reaches 0.5 at 20: ratio 0.67.
-    assert "| her | 2 | 30 | 0.50 +- 0.10 | 30 | 1.00 |" in push and "| lb_gd | 1 | 30 | 0.80 +- 0.00 | 20 | 0.67 |" in push
+    assert "| her | 2 | 30 | 0.50 +- 0.14 | 30 | 1.00 |" in push and "| lb_gd | 1 | 30 | 0.80 +- 0.00 | 20 | 0.67 |" in push
     assert "unequal numbers of seeds: her 2, lb_gd 1" in push
-    # Slide: her final 0.1, first reached at 10; lb_gd never reaches 0.1.
-    assert "| her | 1 | 20 | 0.10 +- 0.00 | 10 | 1.00 |" in slide and "| lb_gd | 1 | 20 | 0.05 +- 0.00 | not reached | n/a |" in slide
+    # Slide: her ends at 0.1, where it started: no "ratio 1.00" but a plain statement and the final values.
+    assert "her's mean curve ends at 0.10, no better than at its first evaluation (0.10 at 10 frames)" in slide
+    assert "ratio" not in slide and "1.00" not in slide
+    assert "| her | 1 | 20 | 0.10 +- 0.00 |" in slide and "| lb_gd | 1 | 20 | 0.05 +- 0.00 |" in slide
     main([str(tmp_path), "--metric", ret])  # her is found and used as the baseline
     assert "ratio to her" in capsys.readouterr().out
     for name in ("learning_curves_by_task", "bound_fraction_goal", "learned_value"):
         assert (tmp_path / f"{name}.png").stat().st_size > 0 and (tmp_path / f"{name}.pdf").stat().st_size > 0
     assert not (tmp_path / "bound_fraction_return.png").exists()  # nothing logged it
+
+
+def test_interval_table_against_hand_computation(tmp_path):
+    for seed, (base, bounded) in enumerate([(-200.0, -120.0), (-200.0, -110.0), (-150.0, -200.0), (-200.0, -100.0)]):
+        _task_run(tmp_path, "MountainCar-v0", "none", seed, {"eval/return": [(10, -200.0), (20, base)]})
+        _task_run(tmp_path, "MountainCar-v0", "lb_dr", seed, {"eval/return": [(10, -200.0), (20, bounded)]})
+    table = interval_table(load_runs(tmp_path), "none", reps=300)
+    # lb_dr finals -120, -110, -200, -100: mean -132.5, std (ddof=1) 45.73, IQM (drop -200 and -100) -115.
+    # P(lb_dr > none): none's finals -200 x3, -150; lb_dr beats -200 three times out of four, ties once
+    # (+0.5), and beats -150 three times: (3 + 0.5) * 3 / 16 + 3 / 16 = 0.84375.
+    row = next(line for line in table.splitlines() if line.startswith("| lb_dr |"))
+    assert row.startswith("| lb_dr | 4 | -132.50 +- 45.73 | -115.00 [")
+    assert "| 0.84 [" in row
+    # none: finals -200, -200, -150, -200 -> IQM of the middle two: -200.
+    assert next(line for line in table.splitlines() if line.startswith("| none |")).startswith(
+        "| none | 4 | -187.50 +- 25.00 | -200.00 [")

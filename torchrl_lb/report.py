@@ -9,9 +9,11 @@ by task (``env.name``) and method; curves are the mean across seeds with a shade
 runs of a method reached. Written to the first sweep dir (or ``--out``): ``learning_curves`` (all runs) and
 ``learning_curves_by_task`` (a panel per task), the per-kind fractions of a higher value target
 (``bound_fraction_*``) and the learned value (``learned_value``) where logged, each as PNG and PDF; and
-``summary.md``: per method the final value and frames to ``--threshold``, and per task the frames each method
+``summary.md``: per method the final value and frames to ``--threshold``; per task the frames each method
 takes to reach the baseline's final performance as a ratio to the baseline's (``--baseline``: her, else none),
-with notes on unequal seed counts and runs still in progress.
+with notes on unequal seed counts and runs still in progress (and a plain statement instead when the baseline
+did not learn); and per task interval estimates of the final values (IQM and probability of improvement over
+the baseline, with 95% stratified-bootstrap intervals; ``torchrl_lb.intervals``). Every std is ``ddof=1``.
 """
 from __future__ import annotations
 
@@ -23,8 +25,10 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
-__all__ = ["Run", "load_runs", "mean_curve", "summary_table", "baseline_table", "plot_curves", "plot_panels",
-           "main"]
+from torchrl_lb.intervals import improvement_interval, interval, iqm, mean_std
+
+__all__ = ["Run", "load_runs", "aligned", "mean_curve", "summary_table", "baseline_table", "interval_table",
+           "plot_curves", "plot_panels", "main"]
 
 
 @dataclass
@@ -59,12 +63,18 @@ def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
     return runs
 
 
-def mean_curve(runs: list[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Mean and std across runs at the steps all of them reached (runs still in progress are cut there)."""
+def aligned(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
+    """The steps all runs reached (runs still in progress are cut there) and each run's values there."""
     common = sorted(set.intersection(*(set(run.steps.tolist()) for run in runs)))
     steps = np.array(common, dtype=np.int64)
-    values = np.stack([run.values[np.searchsorted(run.steps, steps)] for run in runs])
-    return steps, values.mean(0), values.std(0)
+    return steps, np.stack([run.values[np.searchsorted(run.steps, steps)] for run in runs])
+
+
+def mean_curve(runs: list[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and sample std (``ddof=1``; 0 for a single run) across runs at the steps all of them reached."""
+    steps, values = aligned(runs)
+    std = values.std(0, ddof=1) if len(runs) > 1 else np.zeros(values.shape[1])
+    return steps, values.mean(0), std
 
 
 def _group(runs: list[Run], attribute: str) -> dict[str, list[Run]]:
@@ -156,6 +166,20 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
         base_steps, base_mean, _ = mean_curve(methods[baseline])
         target = float(base_mean[-1])
         base_frames = _first_reach(base_steps, base_mean, target)
+        if base_frames == float(base_steps[0]):
+            # Reached at its first evaluation: the baseline ended no better than it started (e.g. it never left
+            # the task's minimum), so "frames to the baseline's final value" measures nothing.
+            lines.append(
+                f"{baseline}'s mean curve ends at {target:.2f}, no better than at its first evaluation "
+                f"({float(base_mean[0]):.2f} at {int(base_steps[0])} frames): the baseline did not learn, so frames "
+                f"to its final value are no measure of speed. Final values, as mean +- std (ddof=1):"
+            )
+            lines += ["", "| method | seeds | frames | final (mean +- std) |", "|---|---|---|---|"]
+            for method, group in sorted(methods.items()):
+                steps, mean, std = mean_curve(group)
+                lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} |")
+            sections.append("\n".join(lines))
+            continue
         lines += [f"| method | seeds | frames | final (mean +- std) | frames to {baseline}'s final ({target:.2f}) | "
                   f"ratio to {baseline} |", "|---|---|---|---|---|---|"]
         notes = []
@@ -176,6 +200,31 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
             notes.append("unequal numbers of seeds: " + ", ".join(f"{m} {n}" for m, n in sorted(counts.items())))
         lines += [""] + [f"- {note}" for note in notes]
         sections.append("\n".join(lines).rstrip())
+    return "\n\n".join(sections)
+
+
+def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
+    """Markdown, one table per task, on each run's final value: mean +- std (``ddof=1``), the interquartile
+    mean with its 95% stratified-bootstrap interval, and the probability that a run of the method beats a run
+    of the baseline (``P(X > Y) + P(X = Y) / 2``) with its interval. Seeds are not paired: runs are compared as
+    exchangeable draws, as rliable does."""
+    sections = []
+    for task, task_runs in _by_task(runs).items():
+        methods = {method: aligned(group)[1][:, -1] for method, group in _by_method(task_runs).items()}
+        lines = [f"### {task}: final values, interval estimates", "",
+                 f"| method | seeds | final (mean +- std) | IQM [95% CI] | P(improvement over {baseline}) [95% CI] |",
+                 "|---|---|---|---|---|"]
+        for method, final in sorted(methods.items()):
+            mean, std = mean_std(final)
+            point, low, high = interval({task: final}, lambda sample: iqm(sample[task]), reps=reps)
+            improvement = "n/a"
+            if baseline in methods and method != baseline:
+                p, p_low, p_high = improvement_interval({task: final}, {task: methods[baseline]}, reps=reps)
+                improvement = f"{p:.2f} [{p_low:.2f}, {p_high:.2f}]"
+            spread = f"{std:.2f}" if len(final) > 1 else "n/a (1 seed)"
+            lines.append(f"| {method} | {len(final)} | {mean:.2f} +- {spread} | {point:.2f} [{low:.2f}, {high:.2f}] | "
+                         f"{improvement} |")
+        sections.append("\n".join(lines))
     return "\n\n".join(sections)
 
 
@@ -227,7 +276,8 @@ def main(argv: list[str] | None = None) -> None:
     out_dir.mkdir(parents=True, exist_ok=True)
     methods = {run.method for run in runs}
     baseline = args.baseline or ("her" if "her" in methods else "none")
-    table = summary_table(runs, args.threshold) + "\n\n" + baseline_table(runs, baseline)
+    table = "\n\n".join([summary_table(runs, args.threshold), baseline_table(runs, baseline),
+                           interval_table(runs, baseline)])
     out = out_dir / "learning_curves"
     plot_curves(runs, args.metric, out, title=str(args.sweep_dir[0].resolve().name))
     plot_panels(runs, args.metric, out_dir / "learning_curves_by_task")

@@ -8,6 +8,7 @@ buffer_size: 100000
 frames_per_batch: 100
 init_random_frames: 1000
 updates_per_batch: 25
+max_grad_norm: null  # clip the gradient's global norm before each step (SB3's DQN: 10); null: no clipping
 tau: 0.05
 target_entropy_weight: 0.2
 target_entropy_spread: null  # e.g. 0.1: target entropy of 0.9 on one action, 0.1 spread over the others (paper)

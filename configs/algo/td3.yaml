@@ -9,6 +9,7 @@ buffer_size: 100000
 frames_per_batch: 100
 init_random_frames: 1000
 updates_per_batch: 25
+max_grad_norm: null  # clip the gradient's global norm before each step (SB3's DQN: 10); null: no clipping
 tau: 0.05
 policy_noise: 0.0
 noise_clip: 0.5

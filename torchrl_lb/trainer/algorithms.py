@@ -164,7 +164,8 @@ def _dqn(cfg: DictConfig, env: EnvBase) -> Algorithm:
     greedy = EGreedyModule(
         env.action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end, annealing_num_steps=cfg.eps_anneal_frames
     )
-    loss = DQNLoss(actor, action_space=env.action_spec, delay_value=True, double_dqn=cfg.double_dqn)
+    loss = DQNLoss(actor, action_space=env.action_spec, delay_value=True, double_dqn=cfg.double_dqn,
+                   loss_function=cfg.loss_function)
     loss.make_value_estimator(gamma=cfg.gamma)
     return Algorithm(
         loss=loss,

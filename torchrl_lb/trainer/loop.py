@@ -43,6 +43,8 @@ def check_config(cfg: DictConfig) -> None:
     _check_deterministic(cfg)
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
+    if cfg.algo.max_grad_norm is not None and not cfg.algo.max_grad_norm > 0:
+        raise ValueError(f"algo.max_grad_norm must be positive or null, got {cfg.algo.max_grad_norm}.")
 
 
 def _check_deterministic(cfg: DictConfig) -> None:
@@ -189,7 +191,7 @@ def evaluate(policy, env: EnvBase, episodes: int, max_steps: int) -> dict[str, f
 
 
 def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, extra_losses: dict, *, report: bool,
-            update_target: bool):
+            update_target: bool, max_grad_norm: float | None = None):
     """One gradient step (and a target update if ``update_target``); with ``report``, also the metrics of this
     update (done once per iteration, since only the last update's are logged and the learned-Q readout costs a
     forward pass)."""
@@ -202,6 +204,8 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, extra_loss
     total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
     optimizer.zero_grad(set_to_none=True)
     total.backward()
+    if max_grad_norm is not None:
+        torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), max_grad_norm)
     optimizer.step()
     if update_target:
         algo.target_updater.step()
@@ -298,7 +302,8 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
                 last = update == cfg.algo.updates_per_batch - 1
                 counters["updates"] += 1
                 metrics.update(_update(algo, optimizer, rb.sample(), extra_losses, report=last,
-                                       update_target=counters["updates"] % target_every == 0))
+                                       update_target=counters["updates"] % target_every == 0,
+                                       max_grad_norm=cfg.algo.max_grad_norm))
             collector.update_policy_weights_()
         elapsed = time.perf_counter() - start
         metrics["perf/frames_per_s"] = (frames - start_frames) / elapsed
