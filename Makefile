@@ -12,12 +12,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
-# The main job: DQN with and without lb-DR on the default classic task, 2 seeds each, then the
-# learning-curve plot and table (outputs/main/learning_curves.png, outputs/main/summary.md).
+# The main job: DQN at the RL Zoo's strength (experiment=cartpole_dqn) with and without lb-DR, 2 seeds each,
+# two runs at a time with one thread each, then the learning-curve plot and the tables with interval estimates
+# (outputs/main/learning_curves.png, outputs/main/summary.md).
 MAIN_SWEEP ?= outputs/main
 main: $(STAMP)
-	$(PY) sota-implementations/train.py -m env=cartpole algo=dqn method=none,lb_dr seed=0,1 \
-		total_frames=30000 eval.every_frames=2000 hydra.sweep.dir=$(MAIN_SWEEP)
+	$(PY) sota-implementations/train.py -m hydra/launcher=local hydra.launcher.n_jobs=2 num_threads=1 \
+		experiment=cartpole_dqn method=none,lb_dr seed=0,1 hydra.sweep.dir=$(MAIN_SWEEP)
 	$(PY) -m torchrl_lb.report $(MAIN_SWEEP) --threshold 475  # env.reward_threshold of cartpole
 
 test: $(STAMP)

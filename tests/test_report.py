@@ -95,7 +95,7 @@ def test_interval_table_against_hand_computation(tmp_path):
     for seed, (base, bounded) in enumerate([(-200.0, -120.0), (-200.0, -110.0), (-150.0, -200.0), (-200.0, -100.0)]):
         _task_run(tmp_path, "MountainCar-v0", "none", seed, {"eval/return": [(10, -200.0), (20, base)]})
         _task_run(tmp_path, "MountainCar-v0", "lb_dr", seed, {"eval/return": [(10, -200.0), (20, bounded)]})
-    table = interval_table(load_runs(tmp_path), "none", reps=300)
+    table = interval_table(load_runs(tmp_path), "none", reps=300).split("mean over all evaluations")[0]
     # lb_dr finals -120, -110, -200, -100: mean -132.5, std (ddof=1) 45.73, IQM (drop -200 and -100) -115.
     # P(lb_dr > none): none's finals -200 x3, -150; lb_dr beats -200 three times out of four, ties once
     # (+0.5), and beats -150 three times: (3 + 0.5) * 3 / 16 + 3 / 16 = 0.84375.
@@ -105,3 +105,15 @@ def test_interval_table_against_hand_computation(tmp_path):
     # none: finals -200, -200, -150, -200 -> IQM of the middle two: -200.
     assert next(line for line in table.splitlines() if line.startswith("| none |")).startswith(
         "| none | 4 | -187.50 +- 25.00 | -200.00 [")
+
+
+def test_interval_table_on_the_mean_over_evaluations(tmp_path):
+    _task_run(tmp_path, "T", "none", 0, {"eval/return": [(10, 0.0), (20, 10.0)]})
+    _task_run(tmp_path, "T", "none", 1, {"eval/return": [(10, 2.0), (20, 10.0)]})
+    _task_run(tmp_path, "T", "lb_dr", 0, {"eval/return": [(10, 10.0), (20, 10.0)]})
+    _task_run(tmp_path, "T", "lb_dr", 1, {"eval/return": [(10, 6.0), (20, 10.0)]})
+    final, area = interval_table(load_runs(tmp_path), "none", reps=200).split("### T: mean over all evaluations")
+    # Equal finals (10 everywhere): P = 0.5 and no spread; means over evaluations 5, 6 vs 10, 8: P = 1.
+    assert "| lb_dr | 2 | 10.00 +- 0.00 | 10.00 [10.00, 10.00] | 0.50 [0.50, 0.50] |" in final
+    assert "| lb_dr | 2 | 9.00 +- 1.41 | 9.00 [" in area and "| 1.00 [1.00, 1.00] |" in area
+    assert "| none | 2 | 5.50 +- 0.71 | 5.50 [" in area

@@ -12,8 +12,8 @@ runs of a method reached. Written to the first sweep dir (or ``--out``): ``learn
 ``summary.md``: per method the final value and frames to ``--threshold``; per task the frames each method
 takes to reach the baseline's final performance as a ratio to the baseline's (``--baseline``: her, else none),
 with notes on unequal seed counts and runs still in progress (and a plain statement instead when the baseline
-did not learn); and per task interval estimates of the final values (IQM and probability of improvement over
-the baseline, with 95% stratified-bootstrap intervals; ``torchrl_lb.intervals``). Every std is ``ddof=1``.
+did not learn); and per task interval estimates of the final values and of the mean over all evaluations (IQM and
+probability of improvement over the baseline, with 95% stratified-bootstrap intervals; ``torchrl_lb.intervals``). Every std is ``ddof=1``.
 """
 from __future__ import annotations
 
@@ -204,27 +204,30 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
 
 
 def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
-    """Markdown, one table per task, on each run's final value: mean +- std (``ddof=1``), the interquartile
-    mean with its 95% stratified-bootstrap interval, and the probability that a run of the method beats a run
-    of the baseline (``P(X > Y) + P(X = Y) / 2``) with its interval. Seeds are not paired: runs are compared as
-    exchangeable draws, as rliable does."""
+    """Markdown, one table per task and score: each run's final value, and its mean over all evaluations (the
+    area under its learning curve, a sample-efficiency score). Per method: mean +- std (``ddof=1``), the
+    interquartile mean with its 95% stratified-bootstrap interval, and the probability that a run of the method
+    beats a run of the baseline (``P(X > Y) + P(X = Y) / 2``) with its interval. Seeds are not paired: runs are
+    compared as exchangeable draws, as rliable does."""
     sections = []
     for task, task_runs in _by_task(runs).items():
-        methods = {method: aligned(group)[1][:, -1] for method, group in _by_method(task_runs).items()}
-        lines = [f"### {task}: final values, interval estimates", "",
-                 f"| method | seeds | final (mean +- std) | IQM [95% CI] | P(improvement over {baseline}) [95% CI] |",
-                 "|---|---|---|---|---|"]
-        for method, final in sorted(methods.items()):
-            mean, std = mean_std(final)
-            point, low, high = interval({task: final}, lambda sample: iqm(sample[task]), reps=reps)
-            improvement = "n/a"
-            if baseline in methods and method != baseline:
-                p, p_low, p_high = improvement_interval({task: final}, {task: methods[baseline]}, reps=reps)
-                improvement = f"{p:.2f} [{p_low:.2f}, {p_high:.2f}]"
-            spread = f"{std:.2f}" if len(final) > 1 else "n/a (1 seed)"
-            lines.append(f"| {method} | {len(final)} | {mean:.2f} +- {spread} | {point:.2f} [{low:.2f}, {high:.2f}] | "
-                         f"{improvement} |")
-        sections.append("\n".join(lines))
+        curves = {method: aligned(group)[1] for method, group in _by_method(task_runs).items()}
+        for score, of in (("final value", lambda v: v[:, -1]), ("mean over all evaluations", lambda v: v.mean(1))):
+            scores = {method: of(values) for method, values in curves.items()}
+            lines = [f"### {task}: {score}, interval estimates", "",
+                     f"| method | seeds | {score} (mean +- std) | IQM [95% CI] | "
+                     f"P(improvement over {baseline}) [95% CI] |", "|---|---|---|---|---|"]
+            for method, values in sorted(scores.items()):
+                mean, std = mean_std(values)
+                point, low, high = interval({task: values}, lambda sample: iqm(sample[task]), reps=reps)
+                improvement = "n/a"
+                if baseline in scores and method != baseline:
+                    p, p_low, p_high = improvement_interval({task: values}, {task: scores[baseline]}, reps=reps)
+                    improvement = f"{p:.2f} [{p_low:.2f}, {p_high:.2f}]"
+                spread = f"{std:.2f}" if len(values) > 1 else "n/a (1 seed)"
+                lines.append(f"| {method} | {len(values)} | {mean:.2f} +- {spread} | {point:.2f} [{low:.2f}, {high:.2f}] "
+                             f"| {improvement} |")
+            sections.append("\n".join(lines))
     return "\n\n".join(sections)
 
 

@@ -1,0 +1,69 @@
+"""Stable-Baselines3's DQN with the RL Zoo's hyper-parameters (the version of rl-baselines3-zoo's hyperparams/dqn.yml
+its benchmark table was made with), evaluated as this project's trainer does: 10 deterministic episodes every
+``every`` steps. The reference that ``experiment=cartpole_dqn`` / ``acrobot_dqn`` are checked against, on the same
+machine. SB3 is not a dependency of torchrl-lb:
+
+    pip install --target /tmp/sb3 --no-deps stable-baselines3==2.9.2 pandas
+    PYTHONPATH=/tmp/sb3 python benchmarks/sb3_reference.py CartPole-v1 0 > sb3_cartpole_seed0.json
+
+Prints ``{"env", "seed", "curve": [[step, mean eval return], ...], "seconds"}``.
+"""
+import json
+import sys
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import DQN
+from stable_baselines3.common.callbacks import BaseCallback
+
+torch.set_num_threads(1)  # as this project's runs two at a time on 2 cores
+
+ZOO = {
+    "CartPole-v1": dict(total=50_000, every=2560, kw=dict(learning_rate=2.3e-3, batch_size=64, buffer_size=100_000,
+        learning_starts=1000, gamma=0.99, target_update_interval=10, train_freq=256, gradient_steps=128,
+        exploration_fraction=0.16, exploration_final_eps=0.04, policy_kwargs=dict(net_arch=[256, 256]))),
+    "Acrobot-v1": dict(total=100_000, every=5000, kw=dict(learning_rate=6.3e-4, batch_size=128, buffer_size=50_000,
+        learning_starts=0, gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
+        exploration_fraction=0.12, exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]))),
+    "MountainCar-v0": dict(total=120_000, every=8000, kw=dict(learning_rate=4e-3, batch_size=128, buffer_size=10_000,
+        learning_starts=1000, gamma=0.98, target_update_interval=600, train_freq=16, gradient_steps=8,
+        exploration_fraction=0.2, exploration_final_eps=0.07, policy_kwargs=dict(net_arch=[256, 256]))),
+}
+
+class Eval(BaseCallback):
+    """Mean return of 10 deterministic episodes every ``every`` steps, seeded like the trainer's evaluation."""
+
+    def __init__(self, env_id: str, every: int, seed: int) -> None:
+        super().__init__()
+        self.every, self.seed, self.curve = every, seed, []
+        self.env = gym.make(env_id)
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps % self.every == 0:
+            returns = []
+            for ep in range(10):
+                obs, _ = self.env.reset(seed=self.seed + 10_000 + self.num_timesteps + ep)
+                done, total = False, 0.0
+                while not done:
+                    action, _ = self.model.predict(obs, deterministic=True)
+                    obs, r, term, trunc, _ = self.env.step(action)
+                    total += r
+                    done = term or trunc
+                returns.append(total)
+            self.curve.append((self.num_timesteps, float(np.mean(returns))))
+        return True
+
+
+def main(env_id: str, seed: int) -> None:
+    spec = ZOO[env_id]
+    start = time.perf_counter()
+    model = DQN("MlpPolicy", env_id, seed=seed, verbose=0, **spec["kw"])
+    callback = Eval(env_id, spec["every"], seed)
+    model.learn(spec["total"], callback=callback)
+    print(json.dumps({"env": env_id, "seed": seed, "curve": callback.curve, "seconds": time.perf_counter() - start}))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1], int(sys.argv[2]))
