@@ -1164,3 +1164,22 @@ def test_end_episodes_closes_pending_as_truncated(floor):
     rb.extend(_td1([5.0], [True], [True], traj=[3]))  # the same id again is a new episode now
     assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[3] == 5.0
     assert got[:2] == rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[:2]
+
+
+@pytest.mark.parametrize("how", ["state_dict", "dumps"])
+def test_end_episodes_right_after_a_restore(how, tmp_path):
+    """A restored buffer closes its pending episodes with the floor before any new write."""
+    def fresh():
+        return attached(ReplayBuffer(storage=LazyTensorStorage(10),
+                                     transform=DiscountedReturnToGo(0.5, reward_floor=-1.0)))
+
+    rb = fresh()
+    rb.extend(_td1([1.0, 2.0], [False, False], [False, False], traj=[3, 3]))
+    other = fresh()
+    if how == "state_dict":
+        other.load_state_dict(rb.state_dict())
+    else:
+        rb.dumps(tmp_path / "ckpt")
+        other.loads(tmp_path / "ckpt")
+    other.transform[0].end_episodes()
+    assert other[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.0 + 0.5 * 2.0 + 0.25 * -2.0, 2.0 - 1.0])

@@ -96,6 +96,8 @@ class ReturnToGoWriter(RoundRobinWriter):
             "next_sequence": self._next_sequence,
             "grouping": self._grouping or "",
             "num_envs": -1 if self._num_envs is None else self._num_envs,
+            "layout": [] if self._layout is None else
+            [list(self._layout[0]), list(self._layout[1]), str(self._layout[2]).removeprefix("torch.")],
         }
 
     def _load_bookkeeping(self, state: dict[str, Any] | None) -> None:
@@ -120,6 +122,9 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._next_sequence = int(state["next_sequence"])
         self._grouping = state["grouping"] or None
         self._num_envs = None if int(state["num_envs"]) < 0 else int(state["num_envs"])
+        layout = state.get("layout") or []
+        if layout:  # what end_episodes needs before the next write
+            self._layout = (torch.Size(layout[0]), torch.Size(layout[1]), getattr(torch, layout[2]))
 
     def state_dict(self) -> dict[str, Any]:
         with self._lock:
@@ -247,7 +252,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         transitions keep ``-inf``, or get the ``reward_floor`` bound, and nothing is left pending."""
         with self._lock:
             spec = self.spec
-            if spec.reward_floor is not None and self.num_pending:
+            if spec.reward_floor is not None and self.num_pending and self._layout is not None:
                 floor_value = spec.reward_floor / (1.0 - spec.gamma)
                 returns = truncated_returns(self._pending_keys, self._pending_rewards, spec.gamma, floor_value)
                 self._fill(self._pending_keys, returns, *self._layout)
