@@ -31,7 +31,9 @@ def test_two_job_local_multirun_in_parallel_feeds_the_report(tmp_path):
                             capture_output=True, text=True, timeout=300)  # the console entry point
     assert report.returncode == 0, report.stderr[-2000:]
     summary = (sweep / "summary.md").read_text()
-    assert "ratio to none" in summary
+    # 400 frames do not train CartPole: the baseline table is a ratio, or says plainly that the baseline did not learn
+    assert "ratio to none" in summary or "the baseline did not learn" in summary
+    assert "P(improvement over none)" in summary
     assert "| lb_dr |" in summary and "| none |" in summary
     assert (sweep / "learning_curves.png").exists() and (sweep / "learning_curves.pdf").exists()
 
