@@ -74,6 +74,8 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._column_ready = False  # the storage is known to hold the bound column
         self._layout: tuple[torch.Size, torch.Size, torch.dtype] | None = None  # row, reward shape, bound dtype
         self._warned_positions = False
+        # For the one warning about a task that never terminates: kept across end_episodes() and empty().
+        self._num_unbounded, self._seen_termination, self._warned_unbounded = 0, False, False
         self._reset_bookkeeping()
 
     # ---------------------------------------------------------------- state
@@ -85,9 +87,6 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._next_sequence = 0
         self._grouping: str | None = None  # "trajectory" or "position" while rows are pending
         self._num_envs: int | None = None  # envs followed by position
-        self._num_unbounded = 0
-        self._seen_termination = False
-        self._warned_unbounded = False
 
     def _bookkeeping_state(self) -> dict[str, Any]:
         return {
@@ -256,12 +255,7 @@ class ReturnToGoWriter(RoundRobinWriter):
                 floor_value = spec.reward_floor / (1.0 - spec.gamma)
                 returns = truncated_returns(self._pending_keys, self._pending_rewards, spec.gamma, floor_value)
                 self._fill(self._pending_keys, returns, *self._layout)
-            self._reset_bookkeeping_keeping_sequence()
-
-    def _reset_bookkeeping_keeping_sequence(self) -> None:
-        next_sequence = self._next_sequence
-        self._reset_bookkeeping()
-        self._next_sequence = next_sequence
+            self._reset_bookkeeping()  # nothing pending: sequence numbers may start again
 
     # ---------------------------------------------------------------- helpers
     def _groups(self, data: TensorDictBase) -> tuple[np.ndarray, str]:
