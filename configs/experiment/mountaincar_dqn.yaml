@@ -1,22 +1,34 @@
 # @package _global_
-# DQN settings under which the baseline solves MountainCar-v0 in about 40k frames (a few CPU minutes),
-# after the tuned RL-Zoo settings: `train.py experiment=mountaincar_dqn method=none,lb_dr -m`.
+# DQN on MountainCar-v0 at the RL Zoo's strength (-100.8 +- 9.9 after 120k steps): its tuned hyper-parameters
+# (rl-baselines3-zoo hyperparams/dqn.yml, the version of its benchmark table) and SB3's DQN update rule (Huber
+# loss, gradient norm clipped at 10, no double Q, Adam's default eps). train_freq 16 with gradient_steps 8:
+# 8 updates every 16 steps; the target (600 env steps) is copied every 300 updates.
+# `train.py experiment=mountaincar_dqn method=none,lb_dr,nstep_lb_dr seed=0,1,2,3,4 -m`
 defaults:
   - override /env: mountaincar
   - override /algo: dqn
 
 total_frames: 120000
+checkpoint:
+  every_frames: 0  # a checkpoint resets the envs, cutting episodes: none in a parity run
 eval:
   every_frames: 8000
+  episodes: 10
 
 algo:
-  lr: 4.0e-3
   gamma: 0.98
+  lr: 4.0e-3
+  adam_eps: 1.0e-8
   hidden: [256, 256]
+  batch_size: 128
   buffer_size: 10000
   frames_per_batch: 16
   updates_per_batch: 8
   init_random_frames: 1000
+  double_dqn: false
+  loss_function: smooth_l1
+  max_grad_norm: 10.0
   target_update_interval: 300
-  eps_anneal_frames: 24000
+  eps_init: 1.0
   eps_end: 0.07
+  eps_anneal_frames: 24000  # exploration_fraction 0.2 of 120k steps
