@@ -1,5 +1,5 @@
 # The two commands of the README: `make main` runs the main job, `make test` runs the tests.
-# Each creates a local virtual environment (.venv) with the pinned stack on first use.
+# Each creates a local virtual environment (.venv) on first use, with the exact tested stack (constraints.txt).
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -7,9 +7,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: main test bench
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet -e ".[test]"
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[test]"
 	touch $(STAMP)
 
 # The main job: DQN at the RL Zoo's strength (experiment=cartpole_dqn) with and without lb-DR, 2 seeds each,

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
+from torchrl_lb._extras import require
 
 from torchrl_lb.intervals import improvement_interval, interval, iqm, mean_std
 
@@ -51,14 +51,15 @@ def _read_scalar(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
     """Every run below ``sweep_dir`` that has logged ``metric``."""
+    omegaconf = require("omegaconf", "report")
     runs = []
     for config_path in sorted(Path(sweep_dir).rglob("config.yaml")):
         scalar = config_path.parent / "logs" / "scalars" / f"{metric}.csv"
         if config_path.parent.name == ".hydra" or not scalar.exists():
             continue
-        config = OmegaConf.load(config_path)
+        config = omegaconf.OmegaConf.load(config_path)
         steps, values = _read_scalar(scalar)
-        task = OmegaConf.select(config, "env.name", default="task")
+        task = omegaconf.OmegaConf.select(config, "env.name", default="task")
         runs.append(Run(config.method.name, int(config.seed), steps, values, task))
     return runs
 
@@ -120,12 +121,15 @@ def summary_table(runs: list[Run], threshold: float | None) -> str:
     return "\n".join(lines)
 
 
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (matplotlib is the ``report`` extra)."""
+    require("matplotlib", "report").use("Agg")
+    return require("matplotlib.pyplot", "report")
+
+
 def plot_curves(runs: list[Run], metric: str, out: Path, title: str = "") -> None:
     """Mean +- std per method against frames, saved as PNG and PDF."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for method, group in sorted(_by_method(runs).items()):
@@ -233,10 +237,7 @@ def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
 
 def plot_panels(runs: list[Run], metric: str, out: Path) -> None:
     """One panel per task, one curve (mean +- std across seeds) per method; PNG and PDF."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     tasks = _by_task(runs)
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
