@@ -23,9 +23,12 @@ buffer:
   scratch_dir: null  # memmap only; null: a temporary directory
 
 checkpoint:
-  # Every checkpoint also reseeds and resets the envs (cutting their episodes), so that a resumed run
-  # continues exactly like an uninterrupted one. 0 disables checkpoints.
+  # TorchRL checkpoints (torchrl.checkpoint) under <run dir>/checkpoints/frames-<n>/. Every checkpoint also
+  # reseeds and resets the envs (cutting their episodes), so that a resumed run continues exactly like an
+  # uninterrupted one. 0 disables checkpoints.
   every_frames: 10000
+  # How many of the latest checkpoints are kept (an integer >= 1); may change on resume.
+  keep: 2
 
 eval:
   every_frames: 2000

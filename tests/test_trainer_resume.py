@@ -17,6 +17,15 @@ RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=
        "algo.updates_per_batch=10", "checkpoint.every_frames=500", "eval.every_frames=500"]
 
 
+def _checkpoints(run_dir: Path) -> list[Path]:
+    """The run's complete checkpoints, oldest first (TorchRL's hidden staging entries are not)."""
+    return sorted((run_dir / "checkpoints").glob("frames-*"))
+
+
+def _frames(checkpoint: Path) -> int:
+    return int(checkpoint.name.split("-")[1])
+
+
 def _metrics(run_dir: Path) -> dict[str, dict[int, str]]:
     """Every logged scalar but wall-clock rates, as {name: {step: value}} (last value wins)."""
     scalars = run_dir / "logs" / "scalars"
@@ -40,14 +49,14 @@ def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT,
     )
     deadline = time.monotonic() + 120
-    while not list((killed / "checkpoints").glob("frames_*")):
+    while not _checkpoints(killed):
         assert process.poll() is None, "the run ended before its first checkpoint"
         assert time.monotonic() < deadline, "no checkpoint after 120 s"
         time.sleep(0.02)
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert process.returncode == -signal.SIGKILL
-    checkpoint_frames = int(sorted((killed / "checkpoints").glob("frames_*"))[-1].name.split("_")[1])
+    checkpoint_frames = _frames(_checkpoints(killed)[-1])
     assert checkpoint_frames < 3000
 
     train(config(*RUN, f"resume={killed}"), run_dir=tmp_path / "unused")
@@ -67,8 +76,8 @@ def test_resume_refuses_a_different_config(tmp_path):
 
 def test_resume_refuses_a_corrupt_checkpoint(tmp_path):
     train(config(*RUN, "total_frames=1000"), run_dir=tmp_path)
-    latest = sorted((tmp_path / "checkpoints").glob("frames_*"))[-1]
-    (latest / "state.pt").write_bytes(b"not a checkpoint")
+    (loss_file,) = _checkpoints(tmp_path)[-1].glob("components/*-loss/state.pt")
+    loss_file.write_bytes(b"not a checkpoint")
     with pytest.raises(RuntimeError, match="corrupt or incomplete"):
         train(config(*RUN, "total_frames=1000", f"resume={tmp_path}"))
 
@@ -87,11 +96,11 @@ def _assert_resuming_from_first_checkpoint_logs_the_same(run: list[str], tmp_pat
     train(config(*run), run_dir=reference)
     resumed = tmp_path / "resumed"
     shutil.copytree(reference, resumed)
-    for later in sorted((resumed / "checkpoints").glob("frames_*"))[1:]:
+    for later in _checkpoints(resumed)[1:]:
         shutil.rmtree(later)
     train(config(*run, f"resume={resumed}"))
     expected, got = _metrics(reference), _metrics(resumed)
-    first = int(sorted((reference / "checkpoints").glob("frames_*"))[0].name.split("_")[1])
+    first = _frames(_checkpoints(reference)[0])
     for name, values in expected.items():
         after = {step: value for step, value in values.items() if step > first}
         assert after, name
@@ -116,5 +125,6 @@ def test_related_methods_resume_exactly(method, algo, env, every, tmp_path):
     """n-step rows held back by MultiStepTransform (dropped at each checkpoint's reset), sub-trajectory
     sampling and stored behaviour log-probabilities all resume to the uninterrupted run's metrics."""
     run = [f"algo={algo}", f"env={env}", f"method={method}", *SMOKE[1:], "total_frames=1500",
-           "algo.updates_per_batch=3", f"checkpoint.every_frames={every}", "eval.every_frames=500"]
+           "algo.updates_per_batch=3", f"checkpoint.every_frames={every}", "checkpoint.keep=100",
+           "eval.every_frames=500"]
     _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)

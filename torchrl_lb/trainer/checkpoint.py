@@ -1,70 +1,242 @@
-"""Checkpoints a run can resume from: networks, targets, optimiser, replay buffer (with the transforms'
-pending episodes), exploration schedules, RNG states and counters.
+"""Checkpoints a run can resume from, written and read by TorchRL's :mod:`torchrl.checkpoint`.
 
-A checkpoint is a directory ``checkpoints/frames_<n>/`` holding ``state.pt`` (loadable with
-``torch.load(weights_only=True)``: tensors, numbers and strings only) and ``buffer/`` (TorchRL's
-``ReplayBuffer.dumps``). It is written under a temporary name and renamed when complete, so a run killed
-while writing leaves the previous checkpoint intact.
+A checkpoint is a TorchRL checkpoint directory ``checkpoints/frames-<n>/``: TorchRL's ``manifest.json`` and
+one folder per component under ``components/`` (networks, targets, optimiser, the replay buffer with the
+transforms' pending episodes, the collector with its trajectory-id pool, exploration schedules, RNG states,
+counters). :class:`~torchrl.checkpoint.CheckpointRotation` writes it and keeps the last ``keep`` ones;
+:class:`~torchrl.checkpoint.Checkpoint` writes it under a hidden name and renames it when complete, so a run
+killed while writing leaves the previous checkpoint intact. The manifest's metadata holds the run's config and
+frames. State dicts are ``torch.save`` files that TorchRL loads with ``weights_only=True``; the replay buffer
+is TorchRL's own ``dump``/``load`` (which also writes one small pickle, ``prefetch.pkl``).
+
+What TorchRL's checkpoint does not do is done on top of it, by :class:`VerifiedCheckpoint`:
+
+* every component also records the size and SHA-256 of each file it wrote (``sha256sums.json``, inside the
+  atomic rename), and loading refuses a checkpoint with a missing, truncated or altered file, naming it
+  (TorchRL's manifest lists the files but does not check them: a missing buffer column loaded as zeros);
+* :func:`config_differences` names the config keys a resumed run changed, which
+  :func:`check_resumable` compares from the manifest's metadata before any payload is read.
 """
 from __future__ import annotations
 
-import random
+import hashlib
+import json
 import shutil
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import torch
+from torchrl.checkpoint import (
+    Checkpoint,
+    CheckpointAdapter,
+    CheckpointError,
+    CheckpointLoadResult,
+    CheckpointOptions,
+    CheckpointRotation,
+    DumpLoadCheckpointAdapter,
+    JSONCheckpointAdapter,
+    StateDictCheckpointAdapter,
+)
 
-__all__ = ["save_checkpoint", "load_checkpoint", "latest_checkpoint", "rng_state", "set_rng_state"]
+__all__ = [
+    "VerifiedCheckpoint",
+    "FileDigestAdapter",
+    "checkpoint_rotation",
+    "latest_checkpoint",
+    "remove_partial_writes",
+    "check_resumable",
+    "config_differences",
+    "DIGEST_FILE",
+]
 
-
-def rng_state() -> dict[str, Any]:
-    kind, keys, pos, has_gauss, cached = np.random.get_state()
-    return {
-        "torch": torch.get_rng_state(),
-        "numpy": {"keys": torch.from_numpy(keys.astype(np.int64)), "pos": pos, "has_gauss": has_gauss,
-                  "cached": cached, "kind": kind},
-        "python": list(random.getstate()[1]),
-        "python_version": random.getstate()[0],
-    }
-
-
-def set_rng_state(state: dict[str, Any]) -> None:
-    torch.set_rng_state(state["torch"])
-    numpy = state["numpy"]
-    np.random.set_state(
-        (numpy["kind"], numpy["keys"].numpy().astype(np.uint32), numpy["pos"], numpy["has_gauss"], numpy["cached"])
-    )
-    random.setstate((state["python_version"], tuple(state["python"]), None))
-
-
-def save_checkpoint(run_dir: Path, frames: int, state: dict[str, Any], replay_buffer) -> Path:
-    """Writes ``state`` and the buffer under ``run_dir/checkpoints/frames_<frames>`` atomically."""
-    root = run_dir / "checkpoints"
-    final = root / f"frames_{frames:012d}"
-    partial = root / f".partial_{frames:012d}"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir(parents=True)
-    replay_buffer.dumps(partial / "buffer")
-    torch.save(state, partial / "state.pt")
-    shutil.rmtree(final, ignore_errors=True)
-    partial.rename(final)
-    return final
+#: The file, in each component's folder, with the size and SHA-256 of every other file of that folder.
+DIGEST_FILE = "sha256sums.json"
+_PREFIX = "frames"
 
 
-def latest_checkpoint(run_dir: Path) -> Path:
-    checkpoints = sorted((run_dir / "checkpoints").glob("frames_*"))
-    if not checkpoints:
-        raise FileNotFoundError(f"No checkpoint to resume from under {run_dir / 'checkpoints'}.")
-    return checkpoints[-1]
+def _sha256(path: Path) -> str:
+    with path.open("rb") as file:
+        return hashlib.file_digest(file, "sha256").hexdigest()
 
 
-def load_checkpoint(path: Path, replay_buffer) -> dict[str, Any]:
-    """The saved state (and the buffer, restored in place); a clear error if it is unreadable."""
+class FileDigestAdapter(CheckpointAdapter):
+    """Saves a component with ``adapter``, then records the size and SHA-256 of every file it wrote.
+
+    The record (:data:`DIGEST_FILE`) is written before TorchRL writes the manifest and renames the checkpoint,
+    so it is part of the atomic write; :meth:`VerifiedCheckpoint.verify` checks it.
+
+    Args:
+        adapter: TorchRL's adapter that writes and reads the component's payload.
+    """
+
+    format_version = 1
+
+    def __init__(self, adapter: CheckpointAdapter) -> None:
+        self.adapter = adapter
+        self.adapter_id = f"torchrl_lb.sha256+{adapter.adapter_id}"
+
+    def save(self, component: Any, path: Path, *, args: tuple[Any, ...], kwargs: Mapping[str, Any]) -> Any:
+        value = self.adapter.save(component, path, args=args, kwargs=kwargs)
+        digests = {
+            file.relative_to(path).as_posix(): {"size": file.stat().st_size, "sha256": _sha256(file)}
+            for file in sorted(path.rglob("*")) if file.is_file()
+        }
+        with (path / DIGEST_FILE).open("w", encoding="utf-8") as file:
+            json.dump(digests, file, indent=1, sort_keys=True)
+        return value
+
+    def load(self, component: Any, path: Path, *, map_location: Any, tensor_load_kwargs: Mapping[str, Any],
+             args: tuple[Any, ...], kwargs: Mapping[str, Any]) -> Any:
+        return self.adapter.load(component, path, map_location=map_location,
+                                 tensor_load_kwargs=tensor_load_kwargs, args=args, kwargs=kwargs)
+
+
+def _default_adapter(component: Any) -> CheckpointAdapter:
+    """TorchRL's adapter for ``component``: ``dump``/``load`` (replay buffers), else ``state_dict`` saved with
+    ``torch.save`` (one file, loaded with ``weights_only=True``), else JSON."""
+    if callable(getattr(component, "dump", None)) and callable(getattr(component, "load", None)):
+        return DumpLoadCheckpointAdapter()
+    if callable(getattr(component, "state_dict", None)) and callable(getattr(component, "load_state_dict", None)):
+        return StateDictCheckpointAdapter(payload_format="torch")
+    return JSONCheckpointAdapter()
+
+
+class VerifiedCheckpoint(Checkpoint):
+    """TorchRL's :class:`~torchrl.checkpoint.Checkpoint` whose components record their files' sizes and
+    SHA-256 (:class:`FileDigestAdapter`), and whose :meth:`load` first refuses a checkpoint with a missing,
+    truncated or altered file.
+
+    Examples:
+        >>> import tempfile, torch
+        >>> with tempfile.TemporaryDirectory() as tmpdir:
+        ...     path = VerifiedCheckpoint(policy=torch.nn.Linear(2, 1)).save(f"{tmpdir}/checkpoint")
+        ...     VerifiedCheckpoint(policy=torch.nn.Linear(2, 1)).load(path).loaded
+        {'policy'}
+    """
+
+    def register(self, name: str, component: Any, *, adapter: CheckpointAdapter | None = None,
+                 options: CheckpointOptions | None = None) -> VerifiedCheckpoint:
+        """Registers ``component`` under ``name``, saved by ``adapter`` (by default TorchRL's adapter for its
+        kind) with its files' digests."""
+        adapter = FileDigestAdapter(adapter if adapter is not None else _default_adapter(component))
+        return super().register(name, component, adapter=adapter, options=options)
+
+    @staticmethod
+    def verify(path: str | Path, components: Collection[str] | None = None) -> None:
+        """Raises :class:`~torchrl.checkpoint.CheckpointError`, naming the file, if a file of the selected
+        components (default: all) is missing, has another size, or another SHA-256 than when it was saved."""
+        path = Path(path)
+        try:
+            manifest = Checkpoint.manifest(path)
+        except (CheckpointError, OSError) as error:
+            raise CheckpointError(f"{path / 'manifest.json'} is unreadable: {error}") from error
+        records = manifest["components"]
+        for name in sorted(records if components is None else components):
+            if name not in records:
+                raise CheckpointError(f"{path} has no component {name!r}.")
+            record = records[name]
+            root = path / record["path"]
+            if DIGEST_FILE not in record["files"]:
+                raise CheckpointError(f"Component {name!r} of {path} has no file digests ({DIGEST_FILE}).")
+            for relative in record["files"]:
+                if not (root / relative).is_file():
+                    raise CheckpointError(f"{root / relative} is missing.")
+            try:
+                digests = json.loads((root / DIGEST_FILE).read_text(encoding="utf-8"))
+            except (OSError, ValueError) as error:
+                raise CheckpointError(f"{root / DIGEST_FILE} is unreadable: {error}") from error
+            for relative in record["files"]:
+                if relative != DIGEST_FILE and relative not in digests:
+                    raise CheckpointError(f"{root / relative} has no recorded digest in {root / DIGEST_FILE}.")
+            for relative, expected in digests.items():
+                file = root / relative
+                if not file.is_file():
+                    raise CheckpointError(f"{file} is missing.")
+                size = file.stat().st_size
+                if size != expected["size"]:
+                    raise CheckpointError(f"{file} has {size} bytes, {expected['size']} when saved (truncated?).")
+                if _sha256(file) != expected["sha256"]:
+                    raise CheckpointError(f"{file} does not have the SHA-256 it had when saved (altered).")
+
+    def load(self, path: str | Path, *, components: Collection[str] | None = None, verify: bool = True,
+             **kwargs: Any) -> CheckpointLoadResult:
+        """TorchRL's :meth:`~torchrl.checkpoint.Checkpoint.load`, after :meth:`verify` of the requested
+        components unless ``verify=False`` (when they were verified already)."""
+        if verify:
+            self.verify(path, set(self.components) if components is None else components)
+        return super().load(path, components=components, **kwargs)
+
+
+def checkpoint_rotation(run_dir: str | Path, keep: int) -> CheckpointRotation:
+    """TorchRL's rotation of ``run_dir/checkpoints/frames-<n>``, keeping the last ``keep`` checkpoints."""
+    return CheckpointRotation(Path(run_dir) / "checkpoints", keep_last=keep, prefix=_PREFIX)
+
+
+def latest_checkpoint(rotation: CheckpointRotation) -> Path:
+    """The newest checkpoint; a clear error if there is none, or if the newest is damaged.
+
+    TorchRL's :meth:`~torchrl.checkpoint.CheckpointRotation.latest` skips a checkpoint whose manifest is
+    unreadable, which would silently resume from an older one: that is refused here.
+    """
+    directory = rotation.directory
+    named = sorted(path for path in directory.glob(f"{_PREFIX}-*") if path.name[len(_PREFIX) + 1:].isdigit())
+    latest = rotation.latest()
+    if named and named[-1] != latest:
+        raise CheckpointError(
+            f"Checkpoint {named[-1]} is corrupt or incomplete and cannot be resumed: "
+            f"{named[-1] / 'manifest.json'} is missing or unreadable. Delete it to resume from the previous one."
+        )
+    if latest is None:
+        older = " (those under frames_<n>/ were written by an older torchrl_lb)" if any(
+            directory.glob("frames_*")) else ""
+        raise FileNotFoundError(f"No checkpoint to resume from under {directory}{older}.")
+    return latest
+
+
+def remove_partial_writes(rotation: CheckpointRotation) -> None:
+    """Removes what writes killed before their rename left behind (TorchRL's hidden ``.frames-*`` staging
+    entries), which nothing else would ever remove. Only for a run directory no other process writes to."""
+    if not rotation.directory.is_dir():
+        return
+    for leftover in rotation.directory.glob(f".{_PREFIX}-*"):
+        if leftover.is_dir() and not leftover.is_symlink():
+            shutil.rmtree(leftover, ignore_errors=True)
+        else:
+            leftover.unlink(missing_ok=True)
+
+
+def _flatten(config: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(config, Mapping) and config:
+        flat = {}
+        for key, value in config.items():
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        return flat
+    return {prefix[:-1]: config}
+
+
+def config_differences(saved: Mapping[str, Any], current: Mapping[str, Any]) -> list[str]:
+    """``"key: saved -> current"`` for every dotted key whose value differs (``<absent>`` where missing)."""
+    saved, current = _flatten(saved), _flatten(current)
+    absent = "<absent>"
+    return [f"{key}: {saved.get(key, absent)} -> {current.get(key, absent)}"
+            for key in sorted(saved.keys() | current.keys())
+            if saved.get(key, absent) != current.get(key, absent)]
+
+
+def check_resumable(path: Path, config: Mapping[str, Any]) -> None:
+    """Checks, from the manifest alone (before any payload is read), that ``path`` was written by a run with
+    ``config`` (JSON-compatible, stored as the manifest's ``metadata["config"]``); names the keys that differ."""
     try:
-        state = torch.load(path / "state.pt", weights_only=True)
-        replay_buffer.loads(path / "buffer")
-    except Exception as error:  # noqa: BLE001 - any failure here means the checkpoint cannot be used
-        raise RuntimeError(f"Checkpoint {path} is corrupt or incomplete and cannot be resumed: {error}") from error
-    return state
+        metadata = Checkpoint.manifest(path)["metadata"]
+    except (CheckpointError, OSError) as error:
+        raise CheckpointError(
+            f"Checkpoint {path} is corrupt or incomplete and cannot be resumed: {path / 'manifest.json'} is "
+            f"unreadable ({error})."
+        ) from error
+    # the metadata went through JSON: compare with what the current config becomes through JSON
+    differences = config_differences(metadata.get("config") or {}, json.loads(json.dumps(config)))
+    if differences:
+        raise ValueError(
+            f"Checkpoint {path} was written by a run with another config ({'; '.join(differences)}); resume with "
+            "the same config (see the run's config.yaml)."
+        )

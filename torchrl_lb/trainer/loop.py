@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
+from torchrl.checkpoint import CheckpointError, CheckpointRotation, GlobalRNGState
 from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector
 from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule
@@ -24,7 +25,13 @@ from tqdm import tqdm
 from torchrl_lb.collectors import ray_collector
 from torchrl_lb.envs import atari
 from torchrl_lb.trainer.algorithms import Algorithm, build_algorithm
-from torchrl_lb.trainer.checkpoint import latest_checkpoint, load_checkpoint, rng_state, save_checkpoint, set_rng_state
+from torchrl_lb.trainer.checkpoint import (
+    VerifiedCheckpoint,
+    check_resumable,
+    checkpoint_rotation,
+    latest_checkpoint,
+    remove_partial_writes,
+)
 from torchrl_lb.trainer.envs import env_factory
 from torchrl_lb.trainer.methods import (
     METHODS,
@@ -45,6 +52,10 @@ def check_config(cfg: DictConfig) -> None:
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
     if cfg.algo.max_grad_norm is not None and not cfg.algo.max_grad_norm > 0:
         raise ValueError(f"algo.max_grad_norm must be positive or null, got {cfg.algo.max_grad_norm}.")
+    keep = cfg.checkpoint.get("keep", 2)
+    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 1:
+        raise ValueError(f"checkpoint.keep (how many of the latest checkpoints are kept) must be an integer >= 1, "
+                         f"got {keep!r}.")
 
 
 def _check_deterministic(cfg: DictConfig) -> None:
@@ -79,12 +90,17 @@ def _seed_everything(seed: int) -> None:
 
 
 def _collector(cfg: DictConfig, algo: Algorithm, frames_done: int):
-    """The collector for the frames still to come (all of them, or what is left after a resume)."""
+    """The collector, its envs reset with the seed of step ``frames_done``.
+
+    A resumed run then loads the collector's state (``load_state_dict``), frame counters included, so it is
+    built for the whole run; but TorchRL's RayCollector does not restore its own count (only its workers'),
+    so it is given the frames still to come.
+    """
     kwargs = dict(
         policy=algo.exploration_policy,
         frames_per_batch=cfg.algo.frames_per_batch,
-        total_frames=cfg.total_frames - frames_done,
-        init_random_frames=max(0, cfg.algo.init_random_frames - frames_done),
+        total_frames=cfg.total_frames - (frames_done if cfg.collector.kind == "ray" else 0),
+        init_random_frames=cfg.algo.init_random_frames,
         device="cpu",
     )
     if cfg.collector.kind == "single":
@@ -220,23 +236,13 @@ def _update(algo: Algorithm, optimizer: torch.optim.Optimizer, batch, extra_loss
     return metrics
 
 
-def _shift_traj_ids(data, offset: int, next_id: int) -> int:
-    """Adds ``offset`` to the batch's trajectory ids (a new tensor: the collector's own is left alone); returns the
-    next unused id."""
-    ids = data.get(("collector", "traj_ids"), None)
-    if ids is None:
-        return next_id
-    if offset:
-        ids = ids + offset
-        data.set(("collector", "traj_ids"), ids)
-    return max(next_id, int(ids.max()) + 1)
-
-
 def _run_config(cfg: DictConfig) -> dict:
-    """What must match between a run and its resumption (everything but how it is watched or resumed)."""
+    """What must match between a run and its resumption (everything but how it is watched, resumed, or how
+    many checkpoints are kept)."""
     config = OmegaConf.to_container(cfg, resolve=True)
     for key in ("resume", "progress_bar", "num_threads"):
         config.pop(key, None)
+    config.get("checkpoint", {}).pop("keep", None)
     return config
 
 
@@ -261,19 +267,27 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     rb = replay_buffer(cfg)
     extra_losses = install_method(cfg, algo, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
-    counters = {"frames": 0, "updates": 0, "next_traj_id": 0, "next_eval": cfg.eval.every_frames,
+    counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
                 "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
-    restored = _restore(cfg, run_dir, algo, optimizer, rb) if cfg.get("resume") else None
-    if restored is None:
+    checkpoint = VerifiedCheckpoint(loss=algo.loss, exploration=algo.exploration_policy,
+                                    target_updater=algo.target_updater, optimizer=optimizer, buffer=rb,
+                                    counters=counters)  # the counters dict is restored in place
+    if algo.normalizer is not None:
+        checkpoint.register("normalizer", algo.normalizer)
+    rotation = checkpoint_rotation(run_dir, cfg.checkpoint.get("keep", 2))
+    resume_from = _restore(cfg, rotation, checkpoint) if cfg.get("resume") else None
+    if resume_from is None:
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
-    else:
-        counters = dict(restored["counters"])
     eval_env = env_factory(cfg.env, evaluation=True)()
     eval_policy = _eval_policy(cfg.eval, algo, eval_env)
     collector = _collector(cfg, algo, counters["frames"])
+    checkpoint.register("collector", collector).register("rng", GlobalRNGState())
+    if resume_from is not None:
+        # its frame counters and trajectory-id pool: new trajectories get ids that no stored row has
+        _load(checkpoint, resume_from, ["collector"])
     logger = _logger(cfg, run_dir)
-    if restored is not None:
-        set_rng_state(restored["rng"])  # last: building the collector draws random numbers
+    if resume_from is not None:
+        _load(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws random numbers
 
     metrics = {}
     start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
@@ -282,11 +296,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
         desc=f"{cfg.algo.name}/{cfg.method.name}",
     )
     target_every = cfg.algo.get("target_update_every", 1)
-    # A resumed run's new collector numbers trajectories from 0 again: shift them past every stored one, or
-    # its first trajectory would share an id with the last one stored (and sub-trajectories would join them).
-    traj_offset = counters.get("next_traj_id", 0) if restored is not None else 0
     for data in collector:
-        counters["next_traj_id"] = _shift_traj_ids(data, traj_offset, counters.get("next_traj_id", 0))
         algo.observe(data)
         if method.behaviour:
             fill_behaviour_log_prob(algo, data)
@@ -321,7 +331,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
             counters["next_checkpoint"] += cfg.checkpoint.every_frames
             cut_episodes(rb)  # the reset below cuts every episode: store or close what the buffer holds back
             _reset_envs(collector, cfg.seed + frames)
-            _save(cfg, run_dir, algo, optimizer, rb, counters)
+            rotation.save(checkpoint, step=frames, metadata={"frames": frames, "config": _run_config(cfg)})
     progress.close()
     logger.close()  # flushes; finishes a W&B run
     collector.shutdown()
@@ -329,34 +339,24 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     return metrics
 
 
-def _save(cfg, run_dir: Path, algo: Algorithm, optimizer, rb, counters: dict) -> None:
-    state = {
-        "config": _run_config(cfg),
-        "counters": dict(counters),
-        "loss": algo.loss.state_dict(),
-        "exploration": algo.exploration_policy.state_dict(),
-        "target_updater": {"counter": getattr(algo.target_updater, "counter", 0)},
-        "optimizer": optimizer.state_dict(),
-        "normalizer": algo.normalizer.state_dict() if algo.normalizer is not None else {},
-        "rng": rng_state(),
-    }
-    save_checkpoint(run_dir, counters["frames"], state, rb)
+def _restore(cfg: DictConfig, rotation: CheckpointRotation, checkpoint: VerifiedCheckpoint) -> Path:
+    """Checks the latest checkpoint (the config first, from its manifest; then the size and digest of every
+    file) and loads all it holds but the collector and the RNG states, which come once the collector is built.
+    Returns its path."""
+    remove_partial_writes(rotation)
+    path = latest_checkpoint(rotation)
+    check_resumable(path, _run_config(cfg))
+    try:
+        checkpoint.verify(path)
+    except CheckpointError as error:
+        raise CheckpointError(f"Checkpoint {path} is corrupt or incomplete and cannot be resumed: {error}") from error
+    _load(checkpoint, path, list(checkpoint.components))
+    return path
 
 
-def _restore(cfg, run_dir: Path, algo: Algorithm, optimizer, rb) -> dict:
-    """Loads the latest checkpoint into the algorithm, optimiser and buffer; returns the saved state."""
-    path = latest_checkpoint(run_dir)
-    state = load_checkpoint(path, rb)
-    if state.get("config") != _run_config(cfg):
-        raise ValueError(
-            f"Checkpoint {path} was written by a run with another config; resume with the same config "
-            f"(see {run_dir / 'config.yaml'})."
-        )
-    algo.loss.load_state_dict(state["loss"])
-    algo.exploration_policy.load_state_dict(state["exploration"])
-    if hasattr(algo.target_updater, "counter"):
-        algo.target_updater.counter = state["target_updater"]["counter"]
-    optimizer.load_state_dict(state["optimizer"])
-    if algo.normalizer is not None:
-        algo.normalizer.load_state_dict(state["normalizer"])
-    return state
+def _load(checkpoint: VerifiedCheckpoint, path: Path, components: list[str]) -> None:
+    """Loads ``components`` (verified already); a clear error if they cannot be."""
+    try:
+        checkpoint.load(path, components=components, verify=False)
+    except Exception as error:  # noqa: BLE001 - any failure here means the checkpoint cannot be used
+        raise CheckpointError(f"Checkpoint {path} is corrupt or incomplete and cannot be resumed: {error}") from error

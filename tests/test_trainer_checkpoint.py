@@ -1,0 +1,151 @@
+"""The trainer's TorchRL checkpoints: rotation (``checkpoint.keep``), integrity (a missing, truncated or altered file
+refuses the resume and is named), the config check (which keys changed), and the collector's trajectory-id pool
+(after a resume, new trajectories get ids that no stored row has)."""
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.checkpoint import CheckpointError
+from trainer_configs import SMOKE, config
+
+from torchrl_lb.trainer import train
+from torchrl_lb.trainer.algorithms import build_algorithm
+from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, config_differences
+from torchrl_lb.trainer.envs import env_factory
+from torchrl_lb.trainer.loop import _collector
+
+RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=1000", "checkpoint.every_frames=300"]
+
+
+def _checkpoints(run_dir: Path) -> list[Path]:
+    return sorted((run_dir / "checkpoints").glob("frames-*"))
+
+
+def _component(checkpoint: Path, name: str) -> Path:
+    (path,) = checkpoint.glob(f"components/*-{name}")
+    return path
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory) -> Path:
+    """One run with checkpoints at 300, 600 and 900 frames (the last 2 kept); tests damage copies of it."""
+    run_dir = tmp_path_factory.mktemp("run")
+    train(config(*RUN), run_dir=run_dir)
+    return run_dir
+
+
+@pytest.fixture
+def run_copy(finished_run, tmp_path) -> Path:
+    copy = tmp_path / "run"
+    shutil.copytree(finished_run, copy)
+    return copy
+
+
+def test_rotation_keeps_the_last_two_by_default(finished_run):
+    assert [path.name for path in _checkpoints(finished_run)] == ["frames-000000000600", "frames-000000000900"]
+    assert not list((finished_run / "checkpoints").glob(".*"))  # no staging leftovers
+
+
+def test_rotation_keeps_the_last_keep(tmp_path):
+    train(config(*RUN, "checkpoint.every_frames=100", "checkpoint.keep=3"), run_dir=tmp_path)
+    assert [path.name for path in _checkpoints(tmp_path)] == [f"frames-000000000{n}00" for n in (7, 8, 9)]
+
+
+@pytest.mark.parametrize("keep", ["0", "-1", "1.5", "two", "true", "null"])
+def test_keep_must_be_a_positive_integer(keep, tmp_path):
+    with pytest.raises(ValueError, match="checkpoint.keep .* integer >= 1"):
+        train(config(*RUN, f"checkpoint.keep={keep}"), run_dir=tmp_path)
+    assert not (tmp_path / "logs").exists()
+
+
+def test_deleted_buffer_file_refuses_the_resume(run_copy):
+    memmap = _component(_checkpoints(run_copy)[-1], "buffer") / "storage" / "lower_bound.memmap"
+    memmap.unlink()
+    with pytest.raises(CheckpointError, match=r"corrupt or incomplete.*storage/lower_bound\.memmap is missing"):
+        train(config(*RUN, f"resume={run_copy}"))
+
+
+def test_truncated_buffer_file_refuses_the_resume(run_copy):
+    memmap = _component(_checkpoints(run_copy)[-1], "buffer") / "storage" / "lower_bound.memmap"
+    data = memmap.read_bytes()
+    memmap.write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match=rf"lower_bound\.memmap has {len(data) // 2} bytes, {len(data)} when"):
+        train(config(*RUN, f"resume={run_copy}"))
+
+
+def test_altered_file_refuses_the_resume(run_copy):
+    state = _component(_checkpoints(run_copy)[-1], "optimizer") / "state.pt"
+    data = bytearray(state.read_bytes())
+    data[-10] ^= 0xFF  # same size
+    state.write_bytes(bytes(data))
+    with pytest.raises(CheckpointError, match=r"optimizer/state\.pt does not have the SHA-256"):
+        train(config(*RUN, f"resume={run_copy}"))
+
+
+def test_missing_digest_file_refuses_the_resume(run_copy):
+    (_component(_checkpoints(run_copy)[-1], "collector") / "sha256sums.json").unlink()
+    with pytest.raises(CheckpointError, match=r"collector/sha256sums\.json is missing"):
+        train(config(*RUN, f"resume={run_copy}"))
+
+
+def test_unreadable_manifest_refuses_rather_than_resuming_from_an_older_checkpoint(run_copy):
+    latest = _checkpoints(run_copy)[-1]
+    (latest / "manifest.json").write_text('{"format": "torch')
+    with pytest.raises(CheckpointError, match=rf"{latest.name}/manifest\.json is missing or unreadable"):
+        train(config(*RUN, f"resume={run_copy}"))
+
+
+def test_changed_config_is_refused_naming_the_keys_before_loading(run_copy):
+    with pytest.raises(ValueError, match=r"another config \(.*method\.name: lb_dr -> none"):
+        train(config(*RUN, "method=none", f"resume={run_copy}"))
+    cfg = config(*RUN)
+    with pytest.raises(ValueError, match=re.escape(f"(algo.lr: {cfg.algo.lr} -> 0.5; seed: {cfg.seed} -> 12345)")):
+        train(config(*RUN, "algo.lr=0.5", "seed=12345", f"resume={run_copy}"))
+
+
+def test_config_differences_name_added_and_removed_keys():
+    assert config_differences({"a": {"b": 1, "c": 2}}, {"a": {"b": 1, "d": 3}}) == [
+        "a.c: 2 -> <absent>", "a.d: <absent> -> 3"]
+
+
+def test_resume_removes_leftovers_accepts_another_keep_and_gives_new_trajectories_new_ids(run_copy):
+    """Resumed from 600 frames (a killed write's staging folder beside it, and another ``keep``), the run writes
+    its 900-frame checkpoint again, whose buffer shows the rows collected after the resume with trajectory ids
+    above every id stored before: the collector's restored id pool, not a shift by hand."""
+    later = _checkpoints(run_copy)[-1]
+    shutil.rmtree(later)
+    (run_copy / "checkpoints" / f".{later.name}.stage-0123abcd").mkdir()
+    train(config(*RUN, "checkpoint.keep=1", f"resume={run_copy}"))
+    assert not list((run_copy / "checkpoints").glob(".*"))
+    assert [path.name for path in _checkpoints(run_copy)] == [later.name]
+    storage = TensorDict.load_memmap(_component(later, "buffer") / "storage")
+    ids = storage["collector", "traj_ids"][:900].reshape(-1)
+    assert int(ids[600:].min()) > int(ids[:600].max())
+
+
+def test_collector_state_restores_the_trajectory_id_pool(tmp_path):
+    """TorchRL's collector ``state_dict`` carries its trajectory-id pool: a new collector that loads it numbers
+    new trajectories past every id handed out before (without it, it starts from 0 again)."""
+    cfg = config(*RUN)
+    env = env_factory(cfg.env)()
+    algo = build_algorithm(cfg.algo, env, record_behaviour=False)
+    env.close()
+
+    def ids_of(collector, batches: int) -> torch.Tensor:
+        iterator = iter(collector)
+        return torch.cat([next(iterator)["collector", "traj_ids"].reshape(-1) for _ in range(batches)])
+
+    first = _collector(cfg, algo, 0)
+    stored = ids_of(first, 3)
+    path = VerifiedCheckpoint(collector=first).save(tmp_path / "checkpoint")
+    first.shutdown()
+    resumed, fresh = _collector(cfg, algo, 300), _collector(cfg, algo, 300)
+    result = VerifiedCheckpoint(collector=resumed).load(path)
+    assert result.loaded == {"collector"} and resumed.state_dict()["frames"] == 300
+    assert int(ids_of(resumed, 2).min()) > int(stored.max())
+    assert int(ids_of(fresh, 2).min()) <= int(stored.max())  # what the restored pool prevents
+    resumed.shutdown()
+    fresh.shutdown()
