@@ -23,7 +23,6 @@ from torchrl.record.loggers import Logger, get_logger
 from tqdm import tqdm
 
 from torchrl_lb.collectors import ray_collector
-from torchrl_lb.envs import atari
 from torchrl_lb.trainer.algorithms import Algorithm, build_algorithm
 from torchrl_lb.trainer.checkpoint import (
     VerifiedCheckpoint,
@@ -35,53 +34,14 @@ from torchrl_lb.trainer.checkpoint import (
 from torchrl_lb.trainer.envs import env_factory
 from torchrl_lb.trainer.methods import (
     METHODS,
-    check_method,
     cut_episodes,
     fill_behaviour_log_prob,
     install_method,
     replay_buffer,
 )
+from torchrl_lb.trainer.validation import check_config, check_outputs
 
 __all__ = ["train", "check_config"]
-
-def check_config(cfg: DictConfig) -> None:
-    """Refuses impossible combinations before anything is built or trained."""
-    check_method(cfg)
-    _check_deterministic(cfg)
-    if cfg.eval.policy not in ("deterministic", "epsilon"):
-        raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
-    if cfg.algo.max_grad_norm is not None and not cfg.algo.max_grad_norm > 0:
-        raise ValueError(f"algo.max_grad_norm must be positive or null, got {cfg.algo.max_grad_norm}.")
-    keep = cfg.checkpoint.get("keep", 2)
-    if isinstance(keep, bool) or not isinstance(keep, int) or keep < 1:
-        raise ValueError(f"checkpoint.keep (how many of the latest checkpoints are kept) must be an integer >= 1, "
-                         f"got {keep!r}.")
-
-
-def _check_deterministic(cfg: DictConfig) -> None:
-    """Empirical returns lower-bound the optimal value only in deterministic envs: refuse lb-DR on a stochastic
-    one (sticky actions, or ``env.stochastic``) unless ``alpha < 1`` or ``method.allow_stochastic``."""
-    if (not METHODS[cfg.method.name].return_bound or cfg.method.get("alpha", 1.0) < 1.0
-            or cfg.method.get("allow_stochastic", False)):
-        return
-    reason = "env.stochastic is set" if cfg.env.get("stochastic", False) else None
-    if cfg.env.get("kind") == "atari":
-        sticky = atari.repeat_action_probability(cfg.env.name, **_sticky_kwargs(cfg.env))
-        if sticky > 0:
-            reason = f"{cfg.env.name} repeats the previous action with probability {sticky} (sticky actions)"
-    if reason:
-        raise ValueError(
-            f"method={cfg.method.name} bounds the target with the return actually experienced, which lower-bounds "
-            f"the value only in a deterministic env, but {reason}: a lucky return would over-estimate the value "
-            "(paper, Appendix A.6). Use a deterministic env (e.g. <Game>NoFrameskip-v4, "
-            "env.repeat_action_probability=0), method.alpha < 1, or method.allow_stochastic=true to accept the bias."
-        )
-
-
-def _sticky_kwargs(env_cfg: DictConfig) -> dict:
-    value = env_cfg.get("repeat_action_probability")
-    return {} if value is None else {"repeat_action_probability": value}
-
 
 def _seed_everything(seed: int) -> None:
     random.seed(seed)
@@ -254,7 +214,7 @@ def train(cfg: DictConfig, run_dir: str | Path = ".") -> dict[str, float]:
     """
     check_config(cfg)
     run_dir = Path(cfg.resume) if cfg.get("resume") else Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    check_outputs(cfg, run_dir)
     if cfg.get("num_threads"):
         torch.set_num_threads(int(cfg.num_threads))
     _seed_everything(cfg.seed)

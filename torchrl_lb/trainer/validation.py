@@ -1,0 +1,245 @@
+"""Config checks that run before anything is built or trained: every numeric knob in its range, every impossible
+combination refused, the determinism that lb-DR needs, and writable output directories.
+
+A run that would train with NaN losses, log NaN, never update, or fail at its first checkpoint after an hour of
+training is refused here instead, with the knob named.
+"""
+from __future__ import annotations
+
+import importlib
+import inspect
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from numbers import Integral, Real
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from torchrl_lb.trainer.methods import METHODS, check_method
+
+__all__ = ["Range", "RANGES", "check_config", "check_outputs", "env_stochasticity"]
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric knob may take: ``low <= x <= high`` (``<`` where open), an integer if ``integer``,
+    and ``null`` if ``nullable``."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    integer: bool = False
+    low_open: bool = False
+    high_open: bool = False
+    nullable: bool = False
+
+    def error(self, value: Any) -> str | None:
+        """Why ``value`` is out of range (None when it is in range)."""
+        if value is None:
+            return None if self.nullable else "must be set"
+        if isinstance(value, bool) or not isinstance(value, Integral if self.integer else Real):
+            return f"must be {'an integer' if self.integer else 'a number'}"
+        if math.isnan(value) or value < self.low or value > self.high or (self.low_open and value == self.low) \
+                or (self.high_open and value == self.high):
+            return f"must be in {self}"
+        return None
+
+    def __str__(self) -> str:
+        low, high = ("(" if self.low_open else "[") + f"{self.low:g}", f"{self.high:g}" + (")" if self.high_open else "]")
+        return f"{low}, {high}" + (" or null" if self.nullable else "")
+
+
+_COUNT, _POSITIVE_INT, _UNIT = Range(0, integer=True), Range(1, integer=True), Range(0.0, 1.0)
+_POSITIVE = Range(0.0, low_open=True)
+
+#: Every numeric knob of the config tree and its range; a knob absent from a config (another algo's) is skipped.
+RANGES: dict[str, Range] = {
+    "seed": _COUNT,
+    "total_frames": _POSITIVE_INT,
+    "num_threads": Range(1, integer=True, nullable=True),
+    "checkpoint.every_frames": _COUNT,
+    "checkpoint.keep": _POSITIVE_INT,
+    "eval.every_frames": _POSITIVE_INT,
+    "eval.episodes": _POSITIVE_INT,
+    "eval.max_steps": _POSITIVE_INT,
+    "eval.epsilon": _UNIT,
+    "env.max_episode_steps": Range(1, integer=True, nullable=True),
+    "env.frame_skip": _POSITIVE_INT,
+    "env.repeat_action_probability": Range(0.0, 1.0, nullable=True),
+    "env.reward_floor": Range(nullable=True),
+    "collector.num_envs": _POSITIVE_INT,
+    "collector.num_workers": _POSITIVE_INT,
+    "algo.gamma": Range(0.0, 1.0, low_open=True),
+    "algo.lr": _POSITIVE,
+    "algo.adam_eps": _POSITIVE,
+    "algo.batch_size": _POSITIVE_INT,
+    "algo.buffer_size": _POSITIVE_INT,
+    "algo.frames_per_batch": _POSITIVE_INT,
+    "algo.init_random_frames": _COUNT,
+    "algo.updates_per_batch": _POSITIVE_INT,
+    "algo.max_grad_norm": Range(0.0, low_open=True, nullable=True),
+    "algo.target_update_interval": _POSITIVE_INT,
+    "algo.target_update_every": _POSITIVE_INT,
+    "algo.eps_init": _UNIT,
+    "algo.eps_end": _UNIT,
+    "algo.eps_anneal_frames": _POSITIVE_INT,
+    "algo.cnn_hidden": _POSITIVE_INT,
+    "algo.tau": Range(0.0, 1.0, low_open=True),
+    "algo.sigma_init": Range(0.0),
+    "algo.sigma_end": Range(0.0),
+    "algo.sigma_anneal_frames": _POSITIVE_INT,
+    "algo.random_eps": _UNIT,
+    "algo.action_l2": Range(0.0),
+    "algo.obs_norm_clip": _POSITIVE,
+    "algo.policy_noise": Range(0.0),
+    "algo.noise_clip": Range(0.0),
+    "algo.alpha_init": _POSITIVE,
+    "algo.target_entropy_weight": Range(0.0, 1.0, low_open=True),
+    "algo.target_entropy_spread": Range(0.0, 1.0, low_open=True, high_open=True, nullable=True),
+    "method.alpha": _UNIT,
+    "method.her_ratio": _UNIT,
+    "method.n_steps": _POSITIVE_INT,
+    "method.slice_len": _POSITIVE_INT,
+    "method.lmbda": _UNIT,
+    "method.coef": Range(0.0),
+}
+
+_MISSING = object()
+
+
+def check_config(cfg: DictConfig) -> None:
+    """Refuses, before anything is built or trained, a config that cannot run as meant: a knob out of its range,
+    an impossible combination, or lb-DR on a stochastic env."""
+    _check_ranges(cfg)
+    check_method(cfg)
+    _check_combinations(cfg)
+    _check_deterministic(cfg)
+
+
+def _check_ranges(cfg: DictConfig) -> None:
+    for key, allowed in RANGES.items():
+        value = OmegaConf.select(cfg, key, default=_MISSING)
+        if value is _MISSING:
+            continue
+        problem = allowed.error(value)
+        if problem:
+            raise ValueError(f"{key} {problem}, got {value!r}.")
+    hidden = OmegaConf.select(cfg, "algo.hidden", default=[])
+    if any(isinstance(width, bool) or not isinstance(width, int) or width < 1 for width in hidden):
+        raise ValueError(f"algo.hidden must be a list of layer widths >= 1, got {list(hidden)!r}.")
+
+
+def _check_combinations(cfg: DictConfig) -> None:
+    algo = cfg.algo
+    if cfg.eval.policy not in ("deterministic", "epsilon"):
+        raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
+    if cfg.total_frames < algo.frames_per_batch:
+        raise ValueError(f"total_frames ({cfg.total_frames}) is less than one batch (algo.frames_per_batch="
+                         f"{algo.frames_per_batch}): nothing would be collected.")
+    if cfg.total_frames <= algo.init_random_frames:
+        raise ValueError(f"total_frames ({cfg.total_frames}) must exceed algo.init_random_frames "
+                         f"({algo.init_random_frames}): no update would ever run.")
+    if cfg.buffer.storage not in ("tensor", "memmap"):
+        raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {cfg.buffer.storage!r}.")
+
+
+def env_stochasticity(env_cfg: DictConfig) -> str | None:
+    """Why the env's transitions are random (None if nothing is known to make them so): ``env.stochastic``,
+    sticky actions or a random frame skip (ALE), slippery or rainy toy-text tasks, LunarLander's engine
+    dispersion, Blackjack's cards. Random initial states are fine: a return from a state is still achievable
+    from it."""
+    if env_cfg.get("stochastic", False):
+        return "env.stochastic is set"
+    kwargs = _env_kwargs(env_cfg)
+    if kwargs is None:
+        return None
+    name = env_cfg.name
+    sticky = kwargs.get("repeat_action_probability", 0.0) or 0.0
+    if sticky > 0:
+        return f"{name} repeats the previous action with probability {sticky} (sticky actions)"
+    frameskip = kwargs.get("frameskip")
+    if isinstance(frameskip, (tuple, list)):
+        low, high = frameskip
+        return f"{name} skips a random {low} to {high - 1} frames per step (frameskip={tuple(frameskip)})"
+    for flag in ("is_slippery", "is_rainy", "fickle_passenger"):
+        if kwargs.get(flag):
+            return f"{name} has {flag}=True (random moves)"
+    entry = str(kwargs.get("__entry_point__", ""))
+    if entry.endswith(":LunarLander"):
+        return f"{name} disperses every engine impulse at random (and may blow wind)"
+    if entry.endswith(":BlackjackEnv"):
+        return f"{name} deals cards at random"
+    return None
+
+
+def _env_kwargs(env_cfg: DictConfig) -> dict | None:
+    """The kwargs the env is made with (its constructor's defaults, its registration's, then the config's), plus
+    its entry point; None if the id is not registered (the env factory will say so)."""
+    import gymnasium as gym
+
+    try:
+        if env_cfg.get("kind") == "atari":
+            gym.register_envs(importlib.import_module("ale_py"))
+        elif env_cfg.get("gym_module"):
+            gym.register_envs(importlib.import_module(env_cfg.gym_module))
+        spec = gym.spec(env_cfg.name)
+    except (gym.error.Error, ImportError):
+        return None
+    kwargs = _constructor_defaults(spec.entry_point)
+    kwargs.update(spec.kwargs)
+    kwargs.update(dict(env_cfg.get("make_kwargs") or {}))
+    if env_cfg.get("repeat_action_probability") is not None:
+        kwargs["repeat_action_probability"] = env_cfg.repeat_action_probability
+    kwargs["__entry_point__"] = spec.entry_point
+    return kwargs
+
+
+def _constructor_defaults(entry_point: Any) -> dict:
+    """The default arguments of the env class behind ``entry_point`` (FrozenLake is slippery by default)."""
+    from gymnasium.envs.registration import load_env_creator
+
+    try:
+        creator = load_env_creator(entry_point) if isinstance(entry_point, str) else entry_point
+        parameters = inspect.signature(creator).parameters.values()
+    except Exception:  # noqa: BLE001 - e.g. Box2D missing: the env factory reports it; judge by the id alone
+        return {}
+    return {p.name: p.default for p in parameters if p.default is not inspect.Parameter.empty}
+
+
+def _check_deterministic(cfg: DictConfig) -> None:
+    """Empirical returns lower-bound the optimal value only in deterministic envs: refuse lb-DR on a stochastic
+    one unless ``alpha < 1`` or ``method.allow_stochastic``."""
+    if (not METHODS[cfg.method.name].return_bound or cfg.method.get("alpha", 1.0) < 1.0
+            or cfg.method.get("allow_stochastic", False)):
+        return
+    reason = env_stochasticity(cfg.env)
+    if reason:
+        raise ValueError(
+            f"method={cfg.method.name} bounds the target with the return actually experienced, which lower-bounds "
+            f"the value only in a deterministic env, but {reason}: a lucky return would over-estimate the value "
+            "(paper, Appendix A.6). Use a deterministic env (e.g. <Game>NoFrameskip-v4, "
+            "env.repeat_action_probability=0), method.alpha < 1, or method.allow_stochastic=true to accept the bias."
+        )
+
+
+def check_outputs(cfg: DictConfig, run_dir: Path) -> None:
+    """Refuses, before training, output places that would fail later: the run directory, its checkpoint
+    directory (when checkpoints are on) and the memmap scratch directory must be writable directories."""
+    places = {"the run directory": run_dir}
+    if cfg.checkpoint.every_frames:
+        places["the checkpoint directory"] = run_dir / "checkpoints"
+    if cfg.buffer.storage == "memmap" and cfg.buffer.get("scratch_dir"):
+        places["buffer.scratch_dir"] = Path(cfg.buffer.scratch_dir)
+    for what, path in places.items():
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{what} {path} is a file, not a directory.")
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=path):
+                pass
+        except OSError as error:
+            raise ValueError(f"{what} {path} is not writable: {error}") from error
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ValueError(f"{what} {path} is not writable.")
