@@ -85,11 +85,14 @@ def test_n_step_rows_and_target(method):
     torch.testing.assert_close(target, td)
 
 
-@pytest.mark.parametrize("method", ["td_lambda", "retrace", "opt_tight"])
-def test_sub_trajectories_are_consecutive_steps_of_one_episode(method):
-    cfg = config(*CARTPOLE, f"method={method}", "algo.batch_size=60")
-    rb, raw = collect(cfg)
-    slice_len = cfg.method.slice_len
+@pytest.mark.parametrize("method,slice_len,frames_per_batch", [
+    ("td_lambda", 3, 40), ("retrace", 3, 40), ("opt_tight", 11, 40),
+    # 2 envs in 4-step batches: every slice spans the chunks a trajectory is written in (atari_sac_paper: 8 steps)
+    ("td_lambda", 6, 8), ("retrace", 6, 8), ("opt_tight", 11, 8),
+])
+def test_sub_trajectories_are_consecutive_steps_of_one_episode(method, slice_len, frames_per_batch):
+    cfg = config(*CARTPOLE, f"method={method}", "algo.batch_size=60", f"method.slice_len={slice_len}")
+    rb, raw = collect(cfg, batches=480 // frames_per_batch, frames_per_batch=frames_per_batch)
     for _ in range(20):
         batch = rb.sample()
         assert batch.numel() == (60 // slice_len) * slice_len
@@ -105,6 +108,7 @@ def test_sub_trajectories_are_consecutive_steps_of_one_episode(method):
                 ref = raw[int(traj[b, t]), int(step[b, t])]
                 assert torch.equal(slices[b, t]["observation"], ref["observation"])
                 assert bool(slices[b, t]["next", "terminated"]) == bool(ref["next", "terminated"])
+                assert bool(slices[b, t]["next", "truncated"]) == (t == slice_len - 1)
 
 
 def lambda_return(reward, next_value, terminated, gamma, lmbda):

@@ -35,10 +35,15 @@ from torchrl_lb.trainer.envs import goal_reward_fn
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, ResettableMultiStep, multi_step_transforms
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
 
-__all__ = ["Method", "METHODS", "check_method", "replay_buffer", "install_method", "cut_episodes",
+__all__ = ["Method", "METHODS", "check_method", "replay_buffer", "sequence_sampler", "install_method", "cut_episodes",
            "fill_behaviour_log_prob"]
 
 ExtraLoss = Callable[[TensorDictBase], torch.Tensor]
+
+#: The collector's trajectory ids (a new one per episode) and the env's ``StepCounter``: what orders the rows of a
+#: trajectory for sub-trajectory sampling.
+TRAJ_KEY = ("collector", "traj_ids")
+STEP_COUNT_KEY = "step_count"
 
 
 @dataclass(frozen=True)
@@ -119,9 +124,7 @@ def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
     kwargs = dict(storage=_storage(cfg), batch_size=cfg.algo.batch_size)
     if method.sequences:
         slice_len = cfg.method.slice_len
-        # whole slices of one trajectory each; the sampler flags each slice's last row truncated (and done)
-        kwargs.update(batch_size=(cfg.algo.batch_size // slice_len) * slice_len, sampler=SliceSampler(
-            slice_len=slice_len, traj_key=("collector", "traj_ids"), strict_length=True))
+        kwargs.update(batch_size=(cfg.algo.batch_size // slice_len) * slice_len, sampler=sequence_sampler(slice_len))
     if method.goal:
         rb = HindsightReplayBuffer(
             goal_reward_fn(cfg.env), cfg.algo.gamma, her_ratio=cfg.method.her_ratio, goal_bound=method.goal_bound,
@@ -142,6 +145,23 @@ def replay_buffer(cfg: DictConfig) -> TensorDictReplayBuffer:
             cfg.algo.gamma, reward_floor=cfg.method.get("reward_floor"), terminated_key=("next", terminated),
         ).attach(rb)
     return rb
+
+
+def sequence_sampler(slice_len: int) -> SliceSampler:
+    """Samples whole slices of ``slice_len`` consecutive steps of one trajectory, in time order.
+
+    The loop writes each collector batch flattened env by env, so a trajectory's rows lie in chunks of
+    ``frames_per_batch / num_envs`` rows, interleaved with the other envs' and continued by later writes.
+    ``fragmented=True`` orders the stored rows by trajectory id (``("collector", "traj_ids")``, a new one per
+    episode) and step (the env's ``StepCounter``), so a slice may span chunks but never an episode end (the next
+    episode has another id), nor a gap left where the ring buffer overwrote the oldest rows. Episodes shorter
+    than ``slice_len`` are never sampled (``strict_length``). The sampler flags each slice's last row
+    ``truncated`` (and ``done``), which ends every multi-step target there.
+    """
+    if slice_len < 1:
+        raise ValueError(f"slice_len must be positive, got {slice_len}.")
+    return SliceSampler(slice_len=slice_len, traj_key=TRAJ_KEY, step_key=STEP_COUNT_KEY, fragmented=True,
+                        strict_length=True)
 
 
 def _storage(cfg: DictConfig):

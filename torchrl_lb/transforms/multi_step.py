@@ -7,6 +7,13 @@
   the terminal observation. A copy of the flag under another ``"next"`` key is gathered like the observation,
   and says whether the n-step next observation is terminal; the loss reads it as its ``terminated`` key.
 
+  TorchRL's own option, ``MultiStepTransform(n, gamma, done_keys=["done", "truncated"])``, gathers the same flag
+  (equal on every row: ``tests/test_multi_step.py``) but writes it *over* ``("next", "terminated")``, so the
+  row's one-step flag is gone. A :class:`~torchrl_lb.DiscountedReturnToGo` on the same buffer (``nstep_lb_dr``)
+  computes its returns on the stored rows and ends an episode's return at a stored ``terminated``: with
+  TorchRL's option the returns of the ``n - 1`` rows before each termination would stop early, and their
+  "bounds" would not be returns (``test_torchrl_option_loses_the_flag_the_return_bound_reads``). Hence the copy.
+
 * :class:`ResettableMultiStep`: TorchRL's MultiStep with a way to drop the rows it holds back when the envs
   are reset (their n-step returns would run into the new episodes).
 
@@ -14,7 +21,8 @@ For a buffer, :func:`multi_step_transforms` gives the three in the order to appe
 """
 from __future__ import annotations
 
-from tensordict import NestedKey, TensorDictBase
+from tensordict import NestedKey, TensorDictBase, unravel_key
+from torchrl.data import DEFAULT_DONE_KEYS
 from torchrl.envs import MultiStepTransform
 from torchrl.envs.transforms import Transform
 
@@ -68,5 +76,13 @@ def multi_step_transforms(n_steps: int, gamma: float, terminated_key: NestedKey 
     """``[FlattenBatch, ResettableMultiStep, KeepNextTermination]``: append them in this order (they run in
     reverse on writes), and set the loss's ``terminated`` key to :data:`N_STEP_TERMINATED_KEY`. A
     :class:`~torchrl_lb.DiscountedReturnToGo` attached to the same buffer reads the one-step reward MultiStep
-    keeps aside, wherever it sits in the list."""
-    return [FlattenBatch(), ResettableMultiStep(n_steps, gamma), KeepNextTermination(terminated_key)]
+    keeps aside, wherever it sits in the list.
+
+    ``terminated_key`` (under ``"next"``) is added to MultiStep's ``done_keys`` when it is not one of TorchRL's
+    defaults (e.g. an end of life), so that every row keeps its one-step value there, as it keeps
+    ``"terminated"``; only the copy is gathered."""
+    done_keys = list(DEFAULT_DONE_KEYS)
+    if unravel_key(terminated_key) not in done_keys:
+        done_keys.append(unravel_key(terminated_key))
+    return [FlattenBatch(), ResettableMultiStep(n_steps, gamma, done_keys=done_keys),
+            KeepNextTermination(terminated_key)]
