@@ -355,3 +355,140 @@ def test_state_dict_round_trip_keeps_pending_rows_and_episode_count():
     restored.extend(batch.clone())
     assert torch.equal(rb[:]["row_id"], restored[:]["row_id"])
     assert torch.equal(rb[:][("_hindsight", "episode")], restored[:][("_hindsight", "episode")])
+
+
+# --------------------------------------------------------------------------------------------------
+# TorchRL's sampling features: the relabelling hooks into TensorDictReplayBuffer._sample, which keeps them all
+# --------------------------------------------------------------------------------------------------
+
+
+def filled(iterations: int = 6, **kwargs) -> tuple[HindsightReplayBuffer, GoalTaskSimulation]:
+    sim = GoalTaskSimulation(3, limit=8, seed=15)
+    kwargs = {"goal_bound": True, "her_ratio": 1.0, "batch_size": 48, **kwargs}
+    rb = make_buffer(**kwargs)
+    fill(rb, sim, iterations=iterations, steps=6)
+    return rb, sim
+
+
+def test_torchrl_sample_still_reads_then_collates_then_transforms_under_its_locks():
+    """What the relabelling relies on in TorchRL's TensorDictReplayBuffer._sample (checked on its source, so that
+    a TorchRL change is caught here): the sample unit expands the indices inside the locked block, before the
+    storage is read there; after the block, collate_fn runs before the transforms; the output is pinned."""
+    import ast
+    import importlib
+    import inspect
+
+    from torchrl.data import TensorDictReplayBuffer
+
+    module = importlib.import_module("torchrl.data.replay_buffers.replay_buffers.tensordict")
+    assert HindsightReplayBuffer.__mro__[1] is TensorDictReplayBuffer is module.TensorDictReplayBuffer
+    tree = ast.parse(inspect.getsource(module))
+    cls = next(n for n in ast.walk(tree) if isinstance(n, ast.ClassDef) and n.name == "TensorDictReplayBuffer")
+    sample = next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "_sample")
+    assert [ast.unparse(d) for d in sample.decorator_list] == ["pin_memory_output"]
+
+    def calls(node) -> list[str]:
+        return [ast.unparse(c.func) for c in ast.walk(node) if isinstance(c, ast.Call)]
+
+    (locked,) = [n for n in sample.body if isinstance(n, ast.With)]
+    assert "self._replay_lock" in ast.unparse(locked.items[0]) and "self._write_lock" in ast.unparse(locked.items[1])
+    inside = [c for stmt in locked.body for c in calls(stmt)]
+    assert inside.index("self._sampler.sample") < inside.index("self._sample_unit.expand") < inside.index(
+        "self._storage.get")
+    after = [c for stmt in sample.body[sample.body.index(locked) + 1:] for c in calls(stmt)]
+    assert after.index("self._collate_fn") < after.index("self._transform")
+
+
+def test_collate_fn_runs_on_the_relabelled_rows_and_on_plain_reads():
+    seen = []
+
+    def collate(data):
+        seen.append(data.get(OFFSET_KEY, None))
+        return data.set("collated", torch.ones(data.shape, dtype=torch.bool))
+
+    torch.manual_seed(11)
+    rb, sim = filled(collate_fn=collate)
+    sample = rb.sample()
+    assert sample["collated"].all() and seen[-1] is not None and (seen[-1] > 0).all()  # relabelled, then collated
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 48
+    stored = rb[:5]  # a read, not a sample: collated, not relabelled
+    assert stored["collated"].all() and seen[-1] is None and OFFSET_KEY not in stored.keys(True)
+
+
+def test_set_storage_keeps_the_relabelling():
+    torch.manual_seed(12)
+    rb, sim = filled()
+    rb.set_storage(rb.storage)
+    assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 48
+    with pytest.raises(ValueError, match="1-D TensorStorage"):
+        rb.set_storage(LazyTensorStorage(10, ndim=2))
+
+
+def test_index_generations_come_with_the_sample():
+    from torchrl.data.replay_buffers.writers import TensorDictRoundRobinWriter
+
+    torch.manual_seed(13)
+    rb, sim = filled(writer=TensorDictRoundRobinWriter(track_generations=True), capacity=50, iterations=8)
+    sample, info = rb.sample(return_info=True)
+    assert torch.equal(sample["index_generation"], rb.writer.generations_of(sample["index"]))
+    assert torch.equal(info["index_generation"], sample["index_generation"])
+    assert int(sample["index_generation"].max()) >= 1  # the 50-slot ring wrapped: slots of a later generation
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 48
+    # and the return-to-go writer, which tracks generations itself
+    torch.manual_seed(14)
+    rb, sim = filled(rtg=True)
+    assert "index_generation" in rb.sample().keys()
+
+
+def test_a_sample_unit_expands_the_anchors_and_every_record_is_relabelled():
+    from torchrl.data.replay_buffers import Sequence
+
+    torch.manual_seed(15)
+    rb, sim = filled(sample_unit=Sequence(length=3), batch_size=16, her_ratio=0.5)
+    sample, info = rb.sample(return_info=True)
+    assert sample.shape == (48,) and "validity_mask" in info and "anchor_index" in sample.keys()
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 24  # of the 48 records
+    windows = sample["row_id"].view(16, 3)[info["validity_mask"].view(16, 3).all(-1)].tolist()
+    assert windows
+    for window in windows:  # whole windows: consecutive steps of one episode
+        rows = [sim.rows[i] for i in window]
+        assert len({r["traj"] for r in rows}) == 1 and [r["step"] for r in rows] == list(range(rows[0]["step"],
+                                                                                              rows[0]["step"] + 3))
+
+
+def test_sequence_sample_unit_with_a_prioritized_sampler_is_refused():
+    from torchrl.data.replay_buffers import PrioritizedSampler, Sequence
+
+    with pytest.raises(NotImplementedError, match="Sequence"):
+        make_buffer(capacity=100, sampler=PrioritizedSampler(100, alpha=0.6, beta=0.4), sample_unit=Sequence(3))
+    with pytest.raises(TypeError, match="SampleUnit"):
+        make_buffer(sample_unit=lambda index: index)
+
+
+def test_pin_memory_output_as_in_the_base_buffer():
+    """``pin_memory=True`` pins the batch; on a machine without CUDA that raises, in TorchRL's base buffer too."""
+    from torchrl.data import TensorDictReplayBuffer
+
+    torch.manual_seed(16)
+    rb, sim = filled(pin_memory=True)
+    base = TensorDictReplayBuffer(storage=LazyTensorStorage(100), batch_size=8, pin_memory=True)
+    base.extend(sim.batch(4).reshape(-1))
+    if not torch.cuda.is_available():
+        with pytest.raises(RuntimeError) as base_error:
+            base.sample()
+        with pytest.raises(RuntimeError) as error:
+            rb.sample()
+        assert str(error.value) == str(base_error.value)
+        return
+    sample = rb.sample()
+    assert sample["observation"].is_pinned() and sample["desired_goal"].is_pinned()
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 48
+
+
+def test_pickled_buffer_still_relabels():
+    import pickle
+
+    torch.manual_seed(17)
+    rb, sim = filled()
+    restored = pickle.loads(pickle.dumps(rb))
+    assert check_relabelled(restored.sample(), sim, restored, tight=False, goal_bound=True) == 48

@@ -6,14 +6,17 @@ actions reach it within ``d`` steps, so in a deterministic episodic task with -1
 """
 from __future__ import annotations
 
+import threading
+import weakref
 from pathlib import Path
-from typing import Callable, Literal
+from typing import Any, Callable, Literal, NamedTuple
 
 import torch
 from tensordict import TensorDict, TensorDictBase, unravel_key
 from tensordict.utils import NestedKey
 from torchrl.data import TensorDictReplayBuffer
-from torchrl.data.replay_buffers.storages import TensorStorage
+from torchrl.data.replay_buffers import PrioritizedSampler, SampleUnit, Sequence
+from torchrl.data.replay_buffers.storages import Storage, TensorStorage
 from torchrl.data.replay_buffers.writers import RoundRobinWriter
 
 from torchrl_lb._keys import BOUND_KIND_GOAL, BOUND_KIND_KEY, BOUND_KIND_NONE, BOUND_KIND_RETURN, LOWER_BOUND_KEY
@@ -29,6 +32,21 @@ STEPS_LEFT_KEY = ("_hindsight", "steps_left")
 OFFSET_KEY = ("_hindsight", "offset")
 
 RewardFn = Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
+
+
+class _Goals(NamedTuple):
+    """The relabelling of a batch, as drawn from storage: rows ``her`` of the batch get ``goal``, the achieved
+    goal ``offset`` steps later; ``steps`` is the distance their goal bound uses (``offset``, or with ``tight``
+    the first step within reach)."""
+
+    her: torch.Tensor
+    offset: torch.Tensor
+    goal: torch.Tensor
+    steps: torch.Tensor
+
+
+#: Per thread, the buffers sampling now (by ``id``) and the goals drawn for the batch each one is sampling.
+_SAMPLING = threading.local()
 
 
 def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0") -> torch.Tensor:
@@ -82,8 +100,18 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         traj_key: the collector's trajectory ids, which group rows into episodes (a done row, or a row
             flagged by ``init_key``, also starts a new one).
         reward_key, done_key, terminated_key, truncated_key, bound_key, bound_kind_key: the keys used.
-        **kwargs: for :class:`~torchrl.data.TensorDictReplayBuffer` (storage, batch_size, transform, ...).
-            The storage must be a 1-D ``TensorStorage`` with a round-robin writer.
+        **kwargs: for :class:`~torchrl.data.TensorDictReplayBuffer` (storage, sampler, sample_unit, collate_fn,
+            pin_memory, prefetch, transform, batch_size, ...). The storage must be a 1-D ``TensorStorage`` with a
+            round-robin writer.
+
+    Sampling is TorchRL's own (``TensorDictReplayBuffer._sample``: sample units, slot generations,
+    ``collate_fn``, ``pin_memory``, prefetching): the relabelling hooks into it through two of its public
+    arguments. The buffer's sample unit (a wrapper of the one given, if any) draws the relabelling from the stored
+    rows at the final indices, inside the buffer's sampling locks, so no concurrent ``extend`` (e.g. during
+    prefetching) can change the goals it looks up; its ``collate_fn`` (a wrapper of the one given) writes the
+    relabelled entries into the batch before the given ``collate_fn`` and before any sample-time transform, which
+    therefore sees the new goal (e.g. a ``CatTensors`` of observation and goal). Each record of a batch is
+    relabelled on its own, whatever sampler or sample unit chose it.
     """
 
     def __init__(
@@ -121,7 +149,17 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
                 "The goal-distance bound assumes an episodic task (the value is 0 once the goal is reached); "
                 "without termination at success, what follows the goal can cost more. Use episodic=True."
             )
-        super().__init__(**kwargs)
+        sample_unit = kwargs.pop("sample_unit", None)
+        if sample_unit is not None and not isinstance(sample_unit, SampleUnit):
+            raise TypeError(f"sample_unit must be a SampleUnit instance, got {type(sample_unit).__name__}.")
+        if isinstance(sample_unit, Sequence) and isinstance(kwargs.get("sampler"), PrioritizedSampler):
+            raise NotImplementedError(
+                "HindsightReplayBuffer wraps its sample unit, and TorchRL reduces the priorities of a Sequence "
+                "unit's windows to their anchors only when the buffer's own unit is a Sequence: use a "
+                "non-prioritized sampler with a Sequence sample unit."
+            )
+        super().__init__(sample_unit=_RelabelUnit(self, sample_unit),
+                         collate_fn=_RelabelCollate(self, kwargs.pop("collate_fn", None)), **kwargs)
         if not isinstance(self._storage, TensorStorage) or self._storage.ndim != 1:
             raise ValueError("HindsightReplayBuffer needs a 1-D TensorStorage (LazyTensorStorage, LazyMemmapStorage).")
         if not isinstance(self._writer, RoundRobinWriter):
@@ -234,52 +272,75 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
 
     # ------------------------------------------------------------------ read
     def _sample(self, batch_size: int) -> tuple[TensorDictBase, dict]:
-        # TensorDictReplayBuffer._sample, with the relabelling done on the stored rows, under the buffer's
-        # locks (a prefetching thread cannot interleave an extend) and before any sample-time transform (which
-        # must see the new goal, e.g. a CatTensors of observation and goal).
-        with self._replay_lock, self._write_lock:
-            index, info = self._sampler.sample(self._storage, batch_size)
-            info["index"] = index
-            data = self._storage.get(index)
-            if data.ndim != 1:
-                raise RuntimeError("HindsightReplayBuffer samples 1-D batches of transitions.")
-            self._relabel(data, torch.as_tensor(index, device=data.device).reshape(-1))
-        if self._transform is not None and len(self._transform):
-            with data.unlock_():
-                data = self._transform(data)
-        return data, info
+        # TorchRL's own sampling, with this buffer marked as sampling in this thread: its sample unit then draws
+        # the goals of the batch (inside the locks), and its collate_fn relabels the rows read from storage.
+        sampling = _sampling()
+        if id(self) in sampling:
+            raise RuntimeError("HindsightReplayBuffer.sample was called again while sampling, in the same thread.")
+        sampling[id(self)] = None
+        try:
+            return super()._sample(batch_size)
+        finally:
+            del sampling[id(self)]
 
-    def _relabel(self, data: TensorDictBase, index: torch.Tensor) -> None:
-        size, device = index.numel(), data.device
+    def set_storage(self, storage: Storage, collate_fn: Callable | None = None) -> Storage:
+        """As :meth:`~torchrl.data.ReplayBuffer.set_storage`, keeping the relabelling in ``collate_fn``."""
+        if not isinstance(storage, TensorStorage) or storage.ndim != 1:
+            raise ValueError("HindsightReplayBuffer needs a 1-D TensorStorage (LazyTensorStorage, LazyMemmapStorage).")
+        return super().set_storage(storage, collate_fn=_RelabelCollate(self, collate_fn))
+
+    def _draw_goals(self, index: torch.Tensor | tuple, storage: Storage) -> _Goals | None:
+        """Which rows of the batch at ``index`` (its final storage indices) get which goal: the part of the
+        relabelling that reads other stored rows, so it runs inside the sampling locks. ``None``: no row."""
+        if isinstance(index, tuple):
+            if len(index) != 1:
+                raise RuntimeError("HindsightReplayBuffer samples 1-D batches of transitions.")
+            index = index[0]
+        stored = storage.get(slice(None))  # views of the stored rows (the lookups below gather)
+        index = torch.as_tensor(index, device=stored.device)
+        if index.ndim != 1:
+            raise RuntimeError("HindsightReplayBuffer samples 1-D batches of transitions.")
+        size, device = index.numel(), stored.device
+        num_her = round(self.her_ratio * size)
+        if num_her == 0:
+            return None
+        # Drawn on the CPU (the same numbers whatever the storage's device), then moved.
+        her = torch.randperm(size)[:num_her].to(device)
+        rows = index[her]
+        steps_left = stored[STEPS_LEFT_KEY][rows].reshape(-1)
+        offset = torch.floor(torch.rand(num_her).to(device) * steps_left).long() + 1  # d, uniform in 1..steps_left
+        goal_rows = (rows + offset - 1) % storage.max_size
+        episode, step = stored[EPISODE_KEY], stored[STEP_KEY]
+        if not (torch.equal(episode[goal_rows], episode[rows])
+                and torch.equal(step[goal_rows], step[rows] + offset - 1)):
+            raise RuntimeError("Hindsight goal lookup left its episode: the storage was changed outside extend().")
+        next_achieved = stored[unravel_key(("next", self.achieved_goal_key))]
+        goal = next_achieved[goal_rows]
+        steps = offset
+        if self.goal_bound and self.tight:
+            steps = self._first_reach(next_achieved, rows, offset, goal)
+        return _Goals(her, offset, goal, steps)
+
+    def _relabel(self, data: TensorDictBase, goals: _Goals | None) -> None:
+        """Writes the drawn goals into the batch ``data`` as read from storage: goal, reward, termination, bound,
+        offset and bound kind."""
+        size, device = data.shape[0], data.device
         has_bound = self.bound_key in data.keys(True)
         kind = torch.where(
             torch.isfinite(data[self.bound_key].reshape(-1)) if has_bound
             else torch.zeros(size, dtype=torch.bool, device=device),
             BOUND_KIND_RETURN, BOUND_KIND_NONE,
         ).to(torch.int8)
-        num_her = round(self.her_ratio * size)
         offsets = torch.zeros(size, dtype=torch.long, device=device)
-        if num_her == 0:
+        if goals is None:
             data.set(OFFSET_KEY, offsets)
             data.set(self.bound_kind_key, kind)
             return
-        # Drawn on the CPU (the same numbers whatever the storage's device), then moved.
-        her = torch.randperm(size)[:num_her].to(device)
-        steps_left = data[STEPS_LEFT_KEY].reshape(-1)[her]
-        offset = torch.floor(torch.rand(num_her).to(device) * steps_left).long() + 1  # d, uniform in 1..steps_left
-        offsets[her] = offset
+        her, goal = goals.her, goals.goal
+        num_her = her.numel()
+        offsets[her] = goals.offset
         data.set(OFFSET_KEY, offsets)
-        capacity = self._storage.max_size
-        goal_rows = (index[her] + offset - 1) % capacity
-        stored = self._storage.get(slice(None))  # views of the stored rows (the lookups below gather)
-        expected_step = data[STEP_KEY].reshape(-1)[her] + offset - 1
-        if not (torch.equal(stored[EPISODE_KEY][goal_rows], data[EPISODE_KEY].reshape(-1)[her])
-                and torch.equal(stored[STEP_KEY][goal_rows], expected_step)):
-            raise RuntimeError("Hindsight goal lookup left its episode: the storage was changed outside extend().")
-        next_achieved_key = unravel_key(("next", self.achieved_goal_key))
-        next_achieved = stored[next_achieved_key]
-        goal = next_achieved[goal_rows]
-        achieved = data[next_achieved_key][her]
+        achieved = data[unravel_key(("next", self.achieved_goal_key))][her]
         reward = self.reward_fn(achieved, goal).reshape(num_her)
         for key in (self.goal_key, unravel_key(("next", self.goal_key))):
             _set_rows(data, key, her, goal)
@@ -293,8 +354,7 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             _set_rows(data, self.terminated_key, her, reached)
             _set_rows(data, self.done_key, her, reached | truncated)
         if self.goal_bound:
-            steps = self._first_reach(stored, next_achieved, index[her], offset, goal) if self.tight else offset
-            bound = goal_distance_bound(steps, self.gamma, self.rewards)
+            bound = goal_distance_bound(goals.steps, self.gamma, self.rewards)
             kind[her] = BOUND_KIND_GOAL
         else:
             bound = torch.full((num_her,), -torch.inf, device=device)
@@ -304,7 +364,7 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         _set_rows(data, self.bound_key, her, bound)
         data.set(self.bound_kind_key, kind)
 
-    def _first_reach(self, stored, next_achieved, rows: torch.Tensor, offset: torch.Tensor, goal: torch.Tensor):
+    def _first_reach(self, next_achieved, rows: torch.Tensor, offset: torch.Tensor, goal: torch.Tensor):
         """The first ``k`` in ``1..d`` at which the stored trajectory's achieved goal already earns the success
         reward for ``goal`` (``k = d`` at the latest: that is where the goal comes from)."""
         width = int(offset.max())
@@ -350,6 +410,75 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
     def empty(self, *args, **kwargs) -> None:
         super().empty(*args, **kwargs)
         self._pending = None
+
+
+def _sampling() -> dict[int, tuple[_Goals | None] | None]:
+    """This thread's buffers that are sampling now (see :meth:`HindsightReplayBuffer._sample`)."""
+    if not hasattr(_SAMPLING, "buffers"):
+        _SAMPLING.buffers = {}
+    return _SAMPLING.buffers
+
+
+class _RelabelUnit(SampleUnit):
+    """The buffer's sample unit: ``unit`` (if any), then the relabelling of the rows at the final indices.
+
+    TorchRL calls it inside the buffer's sampling locks, before the rows are read; the goals drawn wait in this
+    thread's sampling state for :class:`_RelabelCollate`. Outside :meth:`HindsightReplayBuffer._sample`
+    (a direct ``expand`` call) it relabels nothing.
+    """
+
+    def __init__(self, buffer: HindsightReplayBuffer, unit: SampleUnit | None) -> None:
+        self._buffer = weakref.ref(buffer)  # the buffer holds this unit
+        self.unit = unit
+
+    def expand(self, index: torch.Tensor | tuple, info: dict[str, Any],
+               storage: Storage) -> tuple[torch.Tensor | tuple, dict[str, Any]]:
+        if self.unit is not None:
+            index, info = self.unit.expand(index, info, storage)
+        buffer, sampling = self._buffer(), _sampling()
+        if buffer is not None and id(buffer) in sampling:
+            sampling[id(buffer)] = (buffer._draw_goals(index, storage),)
+        return index, info
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"unit": self.unit, "buffer": self._buffer()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.unit, self._buffer = state["unit"], weakref.ref(state["buffer"])
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(unit={self.unit!r})"
+
+
+class _RelabelCollate:
+    """The buffer's ``collate_fn``: relabels the batch being sampled (the rows as read from storage) with the goals
+    drawn for it, then applies ``collate_fn`` (if any). Reads outside sampling (``rb[index]``) pass unchanged."""
+
+    def __init__(self, buffer: HindsightReplayBuffer, collate_fn: Callable | None) -> None:
+        self._buffer = weakref.ref(buffer)
+        self.collate_fn = collate_fn
+
+    def __call__(self, data: Any) -> Any:
+        buffer, sampling = self._buffer(), _sampling()
+        if buffer is not None and id(buffer) in sampling:
+            drawn, sampling[id(buffer)] = sampling[id(buffer)], None
+            if drawn is None:
+                raise RuntimeError("HindsightReplayBuffer's sample unit did not run before its collate_fn: the "
+                                   "batch could not be relabelled.")
+            if not isinstance(data, TensorDictBase) or data.ndim != 1:
+                raise RuntimeError("HindsightReplayBuffer samples 1-D TensorDict batches of transitions, got "
+                                   f"{type(data).__name__} of shape {getattr(data, 'shape', None)}.")
+            buffer._relabel(data, drawn[0])
+        return data if self.collate_fn is None else self.collate_fn(data)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"collate_fn": self.collate_fn, "buffer": self._buffer()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.collate_fn, self._buffer = state["collate_fn"], weakref.ref(state["buffer"])
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(collate_fn={self.collate_fn!r})"
 
 
 def _last_before_reset(traj_of_row: torch.Tensor, init: torch.Tensor) -> torch.Tensor:
