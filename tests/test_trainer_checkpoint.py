@@ -56,7 +56,7 @@ def test_rotation_keeps_the_last_keep(tmp_path):
 
 @pytest.mark.parametrize("keep", ["0", "-1", "1.5", "two", "true", "null"])
 def test_keep_must_be_a_positive_integer(keep, tmp_path):
-    with pytest.raises(ValueError, match="checkpoint.keep .* integer >= 1"):
+    with pytest.raises(ValueError, match=r"checkpoint.keep must be (in \[1, inf\]|an integer|set)"):
         train(config(*RUN, f"checkpoint.keep={keep}"), run_dir=tmp_path)
     assert not (tmp_path / "logs").exists()
 
