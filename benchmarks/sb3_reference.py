@@ -6,7 +6,9 @@ machine. SB3 is not a dependency of torchrl-lb:
     pip install --target /tmp/sb3 --no-deps stable-baselines3==2.9.2 pandas
     PYTHONPATH=/tmp/sb3 python benchmarks/sb3_reference.py CartPole-v1 0 > sb3_cartpole_seed0.json
 
-Prints ``{"env", "seed", "curve": [[step, mean eval return], ...], "seconds"}``.
+Prints ``{"env", "seed", "curve": [[step, mean eval return], ...], "seconds"}``. With a third argument, the number
+of steps, it only times training (no evaluation) and prints ``{"env", "seed", "steps", "train_seconds",
+"frames_per_s"}``: the throughput side of the comparison (`benchmarks/throughput_vs_sb3.sh`).
 """
 import json
 import sys
@@ -65,5 +67,18 @@ def main(env_id: str, seed: int) -> None:
     print(json.dumps({"env": env_id, "seed": seed, "curve": callback.curve, "seconds": time.perf_counter() - start}))
 
 
+def throughput(env_id: str, seed: int, steps: int) -> None:
+    """Frames per second of training alone (no evaluation) over ``steps`` steps, with the zoo's settings."""
+    model = DQN("MlpPolicy", env_id, seed=seed, verbose=0, **ZOO[env_id]["kw"])
+    start = time.perf_counter()
+    model.learn(steps)
+    seconds = time.perf_counter() - start
+    print(json.dumps({"env": env_id, "seed": seed, "steps": steps, "train_seconds": seconds,
+                      "frames_per_s": steps / seconds}))
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], int(sys.argv[2]))
+    if len(sys.argv) > 3:
+        throughput(sys.argv[1], int(sys.argv[2]), int(sys.argv[3]))
+    else:
+        main(sys.argv[1], int(sys.argv[2]))
