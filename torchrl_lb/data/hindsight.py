@@ -419,7 +419,22 @@ def _sampling() -> dict[int, tuple[_Goals | None] | None]:
     return _SAMPLING.buffers
 
 
-class _RelabelUnit(SampleUnit):
+class _BufferHook:
+    """A hook of a :class:`HindsightReplayBuffer`, holding it by weak reference (the buffer holds the hook), and
+    pickled with it (a weak reference cannot be)."""
+
+    def __init__(self, buffer: HindsightReplayBuffer) -> None:
+        self._buffer = weakref.ref(buffer)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**vars(self), "_buffer": self._buffer()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._buffer = weakref.ref(state["_buffer"])
+
+
+class _RelabelUnit(_BufferHook, SampleUnit):
     """The buffer's sample unit: ``unit`` (if any), then the relabelling of the rows at the final indices.
 
     TorchRL calls it inside the buffer's sampling locks, before the rows are read; the goals drawn wait in this
@@ -428,7 +443,7 @@ class _RelabelUnit(SampleUnit):
     """
 
     def __init__(self, buffer: HindsightReplayBuffer, unit: SampleUnit | None) -> None:
-        self._buffer = weakref.ref(buffer)  # the buffer holds this unit
+        super().__init__(buffer)
         self.unit = unit
 
     def expand(self, index: torch.Tensor | tuple, info: dict[str, Any],
@@ -440,22 +455,16 @@ class _RelabelUnit(SampleUnit):
             sampling[id(buffer)] = (buffer._draw_goals(index, storage),)
         return index, info
 
-    def __getstate__(self) -> dict[str, Any]:
-        return {"unit": self.unit, "buffer": self._buffer()}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.unit, self._buffer = state["unit"], weakref.ref(state["buffer"])
-
     def __repr__(self) -> str:
         return f"{type(self).__name__}(unit={self.unit!r})"
 
 
-class _RelabelCollate:
+class _RelabelCollate(_BufferHook):
     """The buffer's ``collate_fn``: relabels the batch being sampled (the rows as read from storage) with the goals
     drawn for it, then applies ``collate_fn`` (if any). Reads outside sampling (``rb[index]``) pass unchanged."""
 
     def __init__(self, buffer: HindsightReplayBuffer, collate_fn: Callable | None) -> None:
-        self._buffer = weakref.ref(buffer)
+        super().__init__(buffer)
         self.collate_fn = collate_fn
 
     def __call__(self, data: Any) -> Any:
@@ -470,12 +479,6 @@ class _RelabelCollate:
                                    f"{type(data).__name__} of shape {getattr(data, 'shape', None)}.")
             buffer._relabel(data, drawn[0])
         return data if self.collate_fn is None else self.collate_fn(data)
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {"collate_fn": self.collate_fn, "buffer": self._buffer()}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.collate_fn, self._buffer = state["collate_fn"], weakref.ref(state["buffer"])
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(collate_fn={self.collate_fn!r})"

@@ -9,7 +9,6 @@ from __future__ import annotations
 import importlib
 import inspect
 import math
-import os
 import tempfile
 from dataclasses import dataclass
 from numbers import Integral, Real
@@ -152,9 +151,10 @@ def env_stochasticity(env_cfg: DictConfig) -> str | None:
     from it."""
     if env_cfg.get("stochastic", False):
         return "env.stochastic is set"
-    kwargs = _env_kwargs(env_cfg)
-    if kwargs is None:
+    made = _env_kwargs(env_cfg)
+    if made is None:
         return None
+    kwargs, entry = made
     name = env_cfg.name
     sticky = kwargs.get("repeat_action_probability", 0.0) or 0.0
     if sticky > 0:
@@ -166,7 +166,6 @@ def env_stochasticity(env_cfg: DictConfig) -> str | None:
     for flag in ("is_slippery", "is_rainy", "fickle_passenger"):
         if kwargs.get(flag):
             return f"{name} has {flag}=True (random moves)"
-    entry = str(kwargs.get("__entry_point__", ""))
     if entry.endswith(":LunarLander"):
         return f"{name} disperses every engine impulse at random (and may blow wind)"
     if entry.endswith(":BlackjackEnv"):
@@ -174,8 +173,8 @@ def env_stochasticity(env_cfg: DictConfig) -> str | None:
     return None
 
 
-def _env_kwargs(env_cfg: DictConfig) -> dict | None:
-    """The kwargs the env is made with (its constructor's defaults, its registration's, then the config's), plus
+def _env_kwargs(env_cfg: DictConfig) -> tuple[dict, str] | None:
+    """The kwargs the env is made with (its constructor's defaults, its registration's, then the config's), and
     its entry point; None if the id is not registered (the env factory will say so)."""
     import gymnasium as gym
 
@@ -192,8 +191,7 @@ def _env_kwargs(env_cfg: DictConfig) -> dict | None:
     kwargs.update(dict(env_cfg.get("make_kwargs") or {}))
     if env_cfg.get("repeat_action_probability") is not None:
         kwargs["repeat_action_probability"] = env_cfg.repeat_action_probability
-    kwargs["__entry_point__"] = spec.entry_point
-    return kwargs
+    return kwargs, str(spec.entry_point)
 
 
 def _constructor_defaults(entry_point: Any) -> dict:
@@ -241,5 +239,3 @@ def check_outputs(cfg: DictConfig, run_dir: Path) -> None:
                 pass
         except OSError as error:
             raise ValueError(f"{what} {path} is not writable: {error}") from error
-        if not os.access(path, os.W_OK | os.X_OK):
-            raise ValueError(f"{what} {path} is not writable.")
