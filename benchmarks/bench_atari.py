@@ -18,11 +18,10 @@ import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from trainer_configs import config  # noqa: E402
+from trainer_configs import config, train  # noqa: E402
 
 from torchrl_lb import DiscountedReturnToGo  # noqa: E402
 from torchrl_lb.envs.atari import END_OF_LIFE_KEY, make_atari_env  # noqa: E402
-from torchrl_lb.trainer import train  # noqa: E402
 from torchrl_lb.transforms.frames import StoreNextFrameOnly  # noqa: E402
 
 

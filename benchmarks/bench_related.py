@@ -20,12 +20,11 @@ from torchrl.collectors import Collector
 from torchrl.envs.utils import RandomPolicy
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from trainer_configs import config  # noqa: E402
+from trainer_configs import config, install_method, replay_buffer  # noqa: E402
 
 from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.loop import _update  # noqa: E402
-from torchrl_lb.trainer.methods import METHODS, fill_behaviour_log_prob, install_method, replay_buffer  # noqa: E402
+from torchrl_lb.trainer.methods import method_of  # noqa: E402
 
 METHODS_COMPARED = ["none", "lb_dr", "nstep", "nstep_lb_dr", "td_lambda", "retrace", "opt_tight", "q_lb"]
 TASKS = {"CartPole-v1 / dqn": ("env=cartpole", "algo=dqn"), "Pendulum-v1 / sac": ("env=pendulum", "algo=sac")}
@@ -35,25 +34,36 @@ def build(overrides: tuple[str, ...], method: str, frames: int):
     cfg = config(*overrides, f"method={method}", "progress_bar=false")
     torch.manual_seed(0)
     make = env_factory(cfg.env)
-    algo = build_algorithm(cfg.algo, make(), record_behaviour=METHODS[method].behaviour)
+    algo = build_algorithm(cfg.algo, make())
+    method_ = method_of(cfg)
     rb = replay_buffer(cfg)
-    extra = install_method(cfg, algo, rb)
+    extra = {**algo.extra_losses, **method_.install(algo, rb, cfg.algo.gamma, cfg.env)}
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=200, total_frames=frames)
     collector.set_seed(0)
     for data in collector:
-        if METHODS[method].behaviour:
-            fill_behaviour_log_prob(algo, data)
-        rb.extend(data if METHODS[method].multi_step else data.reshape(-1))
+        method_.write(rb, data)
     collector.shutdown()
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr)
     return algo, rb, extra, optimizer
+
+
+def update(algo, optimizer, batch, extra) -> None:
+    """One gradient step as the trainer's ``main()`` takes it: the loss and the extra terms, then a target update."""
+    losses = algo.loss(batch)
+    for name, term in extra.items():
+        losses[name] = term(batch)
+    total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
+    optimizer.zero_grad(set_to_none=True)
+    total.backward()
+    optimizer.step()
+    algo.target_updater.step()
 
 
 def time_updates(setup, updates: int) -> float:
     algo, rb, extra, optimizer = setup
     start = time.perf_counter()
     for _ in range(updates):
-        _update(algo, optimizer, rb.sample(), extra, report=False, update_target=True)
+        update(algo, optimizer, rb.sample(), extra)
     return time.perf_counter() - start
 
 

@@ -25,11 +25,10 @@ from torchrl.objectives import DQNLoss, HardUpdate
 from torchrl.record.loggers import CSVLogger
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from trainer_configs import config  # noqa: E402
+from trainer_configs import config, train  # noqa: E402
 
 from torchrl_lb import DiscountedReturnToGo, lower_bound  # noqa: E402
-from torchrl_lb.trainer import train  # noqa: E402
-from torchrl_lb.trainer.loop import evaluate  # noqa: E402
+from torchrl_lb.trainer.evaluation import evaluate  # noqa: E402
 
 
 def make_env():

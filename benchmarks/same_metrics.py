@@ -33,9 +33,7 @@ RUNS = {
 
 def record(out: Path, round_to_nearest: bool) -> None:
     sys.path.insert(0, str(ROOT / "tests"))
-    from trainer_configs import config
-
-    from torchrl_lb.trainer import train
+    from trainer_configs import config, train
 
     if round_to_nearest:
         import numpy as np

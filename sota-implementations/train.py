@@ -2,19 +2,150 @@
 
     python sota-implementations/train.py env=mountaincar algo=dqn method=lb_dr seed=3
     python sota-implementations/train.py -m method=none,lb_dr seed=0,1,2
+    python sota-implementations/train.py experiment=mountaincar_dqn --cfg job    # every setting, with defaults
+
+One loop serves every algorithm (``algo=``: TorchRL's DQN, discrete SAC, DDPG, TD3 and SAC losses, built in
+``torchrl_lb.trainer.algorithms``) and every method (``method=``: ``none`` is the baseline; ``lb_dr`` stores the
+discounted return-to-go with each transition and bounds the loss's TD target by it; see
+``torchrl_lb.trainer.methods``). Its config schema is ``torchrl_lb.trainer.config``.
 """
 from __future__ import annotations
 
-import hydra
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
+import time
+from pathlib import Path
 
-from torchrl_lb.trainer import train
+import hydra
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.checkpoint import GlobalRNGState
+from tqdm import tqdm
+
+from torchrl_lb.trainer.algorithms import build_algorithm
+from torchrl_lb.trainer.builders import make_collector, make_logger, reset_envs, seed_everything
+from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, checkpoint_rotation, load_components, restore, run_config
+from torchrl_lb.trainer.config import register_configs
+from torchrl_lb.trainer.envs import env_factory
+from torchrl_lb.trainer.evaluation import eval_policy, evaluate
+from torchrl_lb.trainer.methods import make_storage, method_of
+from torchrl_lb.trainer.validation import check_config, check_outputs
+
+register_configs()
 
 
 @hydra.main(config_path="../configs", config_name="config", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    train(cfg, run_dir=HydraConfig.get().runtime.output_dir)
+def main(cfg: DictConfig) -> dict[str, float]:
+    """Trains as ``cfg`` says, logging under ``cfg.run_dir`` (or, with ``cfg.resume``, continuing the run in that
+    directory from its latest checkpoint); returns the last logged metrics."""
+    # Refuse a config that cannot run as meant before anything is built.
+    check_config(cfg)
+    run_dir = Path(cfg.resume or cfg.run_dir)
+    check_outputs(cfg, run_dir)
+    if cfg.num_threads:
+        torch.set_num_threads(cfg.num_threads)
+    seed_everything(cfg.seed)
+
+    # The algorithm (networks, TorchRL loss, exploration), then the method: its buffer and what it changes in
+    # the loss (for lb_dr: the bound stored at write time, and the bounded TD target).
+    method = method_of(cfg)
+    spec_env = env_factory(cfg.env)()
+    algo = build_algorithm(cfg.algo, spec_env)
+    spec_env.close()
+    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
+                              cfg.env)
+    extra_losses = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
+
+    # Checkpoints: TorchRL's torchrl.checkpoint, every file digested; a resumed run loads the latest.
+    counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
+                "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
+    checkpoint = VerifiedCheckpoint(loss=algo.loss, exploration=algo.exploration_policy,
+                                    target_updater=algo.target_updater, optimizer=optimizer, buffer=rb,
+                                    counters=counters)  # the counters dict is restored in place
+    if algo.normalizer is not None:
+        checkpoint.register("normalizer", algo.normalizer)
+    rotation = checkpoint_rotation(run_dir, cfg.checkpoint.keep)
+    resume_from = restore(cfg, rotation, checkpoint) if cfg.resume else None
+    if resume_from is None:
+        (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
+
+    eval_env = env_factory(cfg.env, evaluation=True)()
+    policy = eval_policy(cfg.eval, algo, eval_env)
+    collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
+                               total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
+                               seed=cfg.seed, frames_done=counters["frames"])
+    checkpoint.register("collector", collector).register("rng", GlobalRNGState())
+    if resume_from is not None:
+        # its frame counters and trajectory-id pool: new trajectories get ids that no stored row has
+        load_components(checkpoint, resume_from, ["collector"])
+    logger = make_logger(cfg.logger, run_dir)
+    if resume_from is not None:
+        load_components(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws numbers
+
+    def update(batch, *, report: bool) -> dict[str, float]:
+        """One gradient step on ``batch`` (and a target update when due); with ``report``, the metrics of this
+        update (done once per batch, since only the last update's are logged and the Q readout costs a pass)."""
+        losses = algo.loss(batch)
+        for name, term in extra_losses.items():  # the algorithm's (action penalty) and the method's
+            losses[name] = term(batch)
+        total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
+        optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        if cfg.algo.max_grad_norm is not None:
+            torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), cfg.algo.max_grad_norm)
+        optimizer.step()
+        counters["updates"] += 1
+        if counters["updates"] % cfg.algo.target_update_every == 0:
+            algo.target_updater.step()
+        if not report:
+            return {}
+        metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
+        metrics["train/q_value"] = float(algo.q_value(batch).mean())
+        estimator = algo.loss.value_estimator  # the bound's diagnostics: how often, and how much, it raised y
+        prefix = getattr(estimator, "diagnostics_prefix", "lower_bound")
+        for key, value in getattr(estimator, "diagnostics", {}).items():
+            metrics[f"{prefix}/{key}"] = float(value)
+        return metrics
+
+    # The loop: collect, store (the bound is made as rows are written), update, evaluate, log, checkpoint.
+    metrics = {}
+    start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
+    progress = tqdm(total=cfg.total_frames, initial=counters["frames"], disable=not cfg.progress_bar,
+                    desc=f"{cfg.algo.name}/{cfg.method.name}")
+    for data in collector:
+        algo.observe(data)  # observation statistics, if normalised
+        method.write(rb, data)
+        frames = counters["frames"] = counters["frames"] + data.numel()
+        algo.anneal(data.numel())
+        metrics = {"frames": frames}
+        ended = data["next", "done"].squeeze(-1)
+        if ended.any():
+            metrics["train/return"] = float(data["next", "episode_reward"][ended].mean())
+        if frames >= cfg.algo.init_random_frames and len(rb):  # (a hindsight buffer holds unfinished episodes)
+            for step in range(cfg.algo.updates_per_batch):
+                metrics.update(update(rb.sample(), report=step == cfg.algo.updates_per_batch - 1))
+            collector.update_policy_weights_()
+        elapsed = time.perf_counter() - start
+        metrics["perf/frames_per_s"] = (frames - start_frames) / elapsed
+        metrics["perf/updates_per_s"] = (counters["updates"] - start_updates) / elapsed
+        if frames >= counters["next_eval"] or frames >= cfg.total_frames:
+            eval_env.set_seed(cfg.seed + 10_000 + frames)  # evaluation episodes depend on nothing but the step
+            metrics.update(evaluate(policy, eval_env, cfg.eval.episodes, cfg.eval.max_steps))
+            counters["next_eval"] += cfg.eval.every_frames
+        for key, value in metrics.items():
+            if key != "frames":
+                logger.log_scalar(key, value, step=frames)
+        progress.update(data.numel())
+        progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
+        if counters["next_checkpoint"] <= frames < cfg.total_frames:
+            counters["next_checkpoint"] += cfg.checkpoint.every_frames
+            method.before_reset(rb)  # the reset below cuts every episode: store or close what the buffer holds
+            reset_envs(collector, cfg.seed + frames)
+            rotation.save(checkpoint, step=frames, metadata={"frames": frames, "config": run_config(cfg)})
+    progress.close()
+    logger.close()  # flushes; finishes a W&B run
+    collector.shutdown()
+    eval_env.close()
+    return metrics
 
 
 if __name__ == "__main__":

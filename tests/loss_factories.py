@@ -8,6 +8,7 @@ from torch import nn
 from torchrl.data import Bounded, OneHot
 from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, QValueActor, TanhNormal, ValueOperator
 from torchrl.objectives import DDPGLoss, DiscreteSACLoss, DQNLoss, SACLoss, TD3Loss
+from transitions import transitions
 
 OBS, ACT, NUM_ACTIONS = 5, 2, 3
 GAMMA = 0.9
@@ -87,17 +88,8 @@ def make_batch(name: str, batch: int, *, terminated: bool | torch.Tensor, seed: 
         action = nn.functional.one_hot(index, NUM_ACTIONS).float()
     else:
         action = torch.rand(batch, ACT, generator=gen) * 2 - 1
-    term = torch.as_tensor(terminated).expand(batch).clone().view(batch, 1).bool()
-    return TensorDict(
-        {
-            "observation": torch.randn(batch, OBS, generator=gen),
-            "action": action,
-            "next": {
-                "observation": torch.randn(batch, OBS, generator=gen),
-                "reward": torch.randn(batch, 1, generator=gen),
-                "done": term.clone(),
-                "terminated": term.clone(),
-            },
-        },
-        [batch],
-    )
+    observation = torch.randn(batch, OBS, generator=gen)
+    next_observation = torch.randn(batch, OBS, generator=gen)
+    reward = torch.randn(batch, generator=gen)
+    return transitions(torch.as_tensor(terminated).expand(batch), reward, observation=observation,
+                       next_observation=next_observation, action=action)

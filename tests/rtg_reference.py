@@ -350,43 +350,29 @@ def batch_to_tensordict(
     Pass ``None`` for a key to leave that entry out.
     """
     import torch
-    from tensordict import TensorDict
+    from transitions import transitions
 
-    reward_dtype = torch.float32 if reward_dtype is None else reward_dtype
     grid = _grid(batch)
-    if batch.layout == "nt":
-        shape = [len(grid), len(grid[0])]
-    elif batch.layout == "add":
-        shape = []
-    else:
-        shape = [len(grid)]
 
-    def col(fn, dtype, trailing_one=True):
-        t = torch.tensor(_map(grid, fn), dtype=dtype)
-        return t.unsqueeze(-1) if trailing_one else t
+    def col(fn, dtype=None):
+        return torch.tensor(_map(grid, fn), dtype=dtype)
 
-    td = TensorDict(
-        {
-            "observation": col(lambda s: s.obs, torch.float32),
-            "action": col(lambda s: 0.0, torch.float32),
-            "done": col(lambda s: False, torch.bool),
-            "terminated": col(lambda s: False, torch.bool),
-            "truncated": col(lambda s: False, torch.bool),
-            ("next", "observation"): col(lambda s: s.obs + 1.0, torch.float32),
-            "step_count": col(lambda s: s.t, torch.int64),
-        },
-        batch_size=shape,
+    td = transitions(  # the rewards as Python numbers: made straight in reward_dtype
+        col(lambda s: s.terminated), _map(grid, lambda s: s.reward), truncated=col(lambda s: s.truncated),
+        done=col(lambda s: s.done), traj_ids=col(lambda s: s.traj_id) if has_traj else None,
+        step_count=col(lambda s: s.t), observation=col(lambda s: s.obs, torch.float32).unsqueeze(-1),
+        next_observation=col(lambda s: s.obs + 1.0, torch.float32).unsqueeze(-1),
+        action=col(lambda s: 0.0, torch.float32).unsqueeze(-1), root_flags=True,
+        reward_dtype=torch.float32 if reward_dtype is None else reward_dtype,
     )
-    if reward_key is not None:
-        td.set(reward_key, col(lambda s: s.reward, reward_dtype))
-    if done_key is not None:
-        td.set(done_key, col(lambda s: s.done, torch.bool))
-    if terminated_key is not None:
-        td.set(terminated_key, col(lambda s: s.terminated, torch.bool))
-    if truncated_key is not None:
-        td.set(truncated_key, col(lambda s: s.truncated, torch.bool))
-    if has_traj and traj_key is not None:
-        td.set(traj_key, col(lambda s: s.traj_id, torch.int64, trailing_one=False))
+    # the entries under other keys, or left out (None)
+    for default, key in ((("next", "reward"), reward_key), (("next", "done"), done_key),
+                         (("next", "terminated"), terminated_key), (("next", "truncated"), truncated_key),
+                         (("collector", "traj_ids"), traj_key if has_traj else ("collector", "traj_ids"))):
+        if key != default:
+            value = td.pop(default)
+            if key is not None:
+                td.set(key, value)
     return td
 
 

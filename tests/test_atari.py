@@ -5,13 +5,12 @@ import math
 import pytest
 import torch
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from trainer_configs import SMOKE, config
+from trainer_configs import SMOKE, config, train
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 from torchrl_lb.envs.atari import END_OF_LIFE_KEY, make_atari_env
-from torchrl_lb.trainer import train
-from torchrl_lb.trainer.loop import check_config
-from torchrl_lb.trainer.normalization import NatureCNN
+from torchrl_lb.trainer.validation import check_config
+from torchrl_lb.trainer.networks import NatureCNN
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
 
 GAMMA = 0.99
@@ -123,20 +122,22 @@ def test_determinism_guard(overrides, refused):
 
 
 def test_any_env_flagged_stochastic_is_refused():
-    cfg = config("env=cartpole", "method=lb_dr", "+env.stochastic=true")
+    cfg = config("env=cartpole", "method=lb_dr", "env.stochastic=true")
     with pytest.raises(ValueError, match="env.stochastic is set"):
         check_config(cfg)
 
 
 ATARI_SMOKE = [*SMOKE, "collector=single", "collector.num_envs=2", "algo.frames_per_batch=32",
                "algo.init_random_frames=64", "total_frames=192", "eval.every_frames=192", "eval.max_steps=100",
-               "algo.batch_size=16"]
+               "algo.batch_size=16", "buffer.storage=tensor", "algo.buffer_size=10000"]
+#: The paper's Atari bundle of each algorithm (the DQN one has no CPU-scale twin; ATARI_SMOKE scales it down).
+BUNDLE = {"discrete_sac": "experiment=atari_sac_cpu", "dqn": "experiment=atari_dqn_paper"}
 
 
 @pytest.mark.parametrize("method", ["none", "lb_dr"])
 @pytest.mark.parametrize("algo", ["discrete_sac", "dqn"])
 def test_breakout_smoke_run(algo, method, tmp_path):
-    cfg = config("experiment=atari_sac_cpu", "env=atari_breakout", f"algo={algo}", f"method={method}", *ATARI_SMOKE)
+    cfg = config(BUNDLE[algo], "env=atari_breakout", f"method={method}", *ATARI_SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 192 and "eval/return" in metrics and "train/q_value" in metrics
     assert ("lower_bound/frac_bounded" in metrics) == (method == "lb_dr")
@@ -145,6 +146,6 @@ def test_breakout_smoke_run(algo, method, tmp_path):
 @pytest.mark.parametrize("algo,method", [("discrete_sac", "retrace"), ("dqn", "opt_tight"), ("dqn", "q_lb")])
 def test_breakout_related_method_smoke_run(algo, method, tmp_path):
     """Sub-trajectory methods on stored frame stacks, with a life loss as termination (not done)."""
-    cfg = config("experiment=atari_sac_cpu", "env=atari_breakout", f"algo={algo}", f"method={method}", *ATARI_SMOKE)
+    cfg = config(BUNDLE[algo], "env=atari_breakout", f"method={method}", *ATARI_SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 192 and "eval/return" in metrics

@@ -4,16 +4,16 @@ import math
 
 import pytest
 import torch
-from omegaconf import OmegaConf
 from torchrl.collectors import MultiAsyncCollector, MultiSyncCollector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.utils import RandomPolicy
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
+from torchrl_lb.trainer.config import EnvConfig
 from torchrl_lb.trainer.envs import env_factory
 
 GAMMA = 0.9
-CARTPOLE = OmegaConf.create({"name": "CartPole-v1", "max_episode_steps": 30})  # terminations and truncations
+CARTPOLE = EnvConfig(name="CartPole-v1", max_episode_steps=30)  # terminations and truncations
 
 
 def reference_bounds(stored) -> dict[tuple[int, int], float]:

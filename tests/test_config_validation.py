@@ -3,9 +3,10 @@ lb-DR on stochastic envs refused, output places writable. Every shipped bundle p
 from pathlib import Path
 
 import pytest
-from trainer_configs import CONFIG_DIR, SMOKE, config
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+from trainer_configs import CONFIG_DIR, SMOKE, config, train
 
-from torchrl_lb.trainer import train
 from torchrl_lb.trainer.validation import RANGES, Range, check_config, check_outputs, env_stochasticity
 
 EXPERIMENTS = sorted(path.stem for path in (Path(CONFIG_DIR) / "experiment").glob("*.yaml"))
@@ -32,8 +33,6 @@ def test_defaults_pass(algo, env, method):
     ("algo.lr=-1e-3", "algo.lr"),
     ("algo.gamma=1.5", r"algo.gamma must be in \(0, 1\]"),
     ("algo.gamma=0", "algo.gamma"),
-    ("algo.frames_per_batch=2.5", "algo.frames_per_batch must be an integer"),
-    ("algo.buffer_size=true", "algo.buffer_size must be an integer"),
     ("algo.updates_per_batch=0", "algo.updates_per_batch"),
     ("algo.eps_end=1.5", "algo.eps_end"),
     ("algo.eps_anneal_frames=0", "algo.eps_anneal_frames"),
@@ -50,6 +49,34 @@ def test_defaults_pass(algo, env, method):
 def test_out_of_range_knobs_are_refused(override, message):
     with pytest.raises(ValueError, match=message):
         check_config(config(override))
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["algo.frames_per_batch=2.5"], "frames_per_batch"),  # a float where an integer belongs
+    (["algo.buffer_size=true"], "buffer_size"),  # a bool where an integer belongs
+    (["algo.lr=fast"], "lr"),
+    (["algo.learning_rate=1e-3"], "learning_rate"),  # a misspelt key
+    (["algo.tau=0.1"], "tau"),  # another algorithm's key: DQN has no soft target updates
+    (["env.max_steps=10"], "max_steps"),
+    (["method=lb_dr", "method.n_steps=3"], "n_steps"),  # another method's key
+    (["method=nstep", "method.n_steps=three"], "n_steps"),
+    (["collector.workers=4"], "workers"),
+])
+def test_the_schema_refuses_unknown_keys_and_wrong_types_when_composing(overrides, message):
+    """Hydra structured configs (torchrl_lb.trainer.config): a key no schema declares, or a value of the wrong
+    type, is refused while the config is composed, before any check or build."""
+    with pytest.raises(ConfigCompositionException, match=message):
+        config(*overrides)
+
+
+def test_every_default_is_declared_in_the_schema():
+    """The composed default config holds every key of the schema, with the schema's defaults."""
+    from torchrl_lb.trainer.config import DQNConfig, TrainConfig
+
+    cfg = config()
+    assert OmegaConf.get_type(cfg) is TrainConfig and OmegaConf.get_type(cfg.algo) is DQNConfig
+    assert OmegaConf.to_container(cfg.algo) == OmegaConf.to_container(OmegaConf.structured(DQNConfig))
+    assert cfg.total_frames == TrainConfig.total_frames and cfg.eval.episodes == 5
 
 
 @pytest.mark.parametrize("overrides,message", [
@@ -114,11 +141,11 @@ def test_unwritable_and_file_outputs_are_refused(tmp_path):
     (["env=atari_breakout", "env.name=Breakout-v0"], "sticky actions"),
     (["env=atari_breakout", "env.repeat_action_probability=0.25"], "sticky actions"),
     (["env=cartpole", "env.name=FrozenLake-v1"], "is_slippery=True"),
-    (["env=cartpole", "env.name=Taxi-v4", "+env.make_kwargs={is_rainy: true}"], "is_rainy=True"),
-    (["env=cartpole", "env.name=CliffWalking-v1", "+env.make_kwargs={is_slippery: true}"], "is_slippery=True"),
+    (["env=cartpole", "env.name=Taxi-v4", "+env.make_kwargs.is_rainy=true"], "is_rainy=True"),
+    (["env=cartpole", "env.name=CliffWalking-v1", "+env.make_kwargs.is_slippery=true"], "is_slippery=True"),
     (["env=cartpole", "env.name=LunarLander-v3"], "engine impulse"),
     (["env=cartpole", "env.name=Blackjack-v1"], "cards"),
-    (["env=cartpole", "+env.stochastic=true"], "env.stochastic"),
+    (["env=cartpole", "env.stochastic=true"], "env.stochastic"),
 ])
 def test_lb_dr_is_refused_on_stochastic_envs(overrides, reason):
     cfg = config(*overrides, "method=lb_dr")
@@ -132,7 +159,7 @@ def test_lb_dr_is_refused_on_stochastic_envs(overrides, reason):
 @pytest.mark.parametrize("overrides", [
     ["env=atari_breakout"], ["env=cartpole"], ["env=mountaincar"], ["env=acrobot"],
     ["env=cartpole", "env.name=CliffWalking-v1"], ["env=cartpole", "env.name=FrozenLake-v1",
-                                                   "+env.make_kwargs={is_slippery: false}"],
+                                                   "+env.make_kwargs.is_slippery=false"],
 ])
 def test_deterministic_envs_pass(overrides):
     cfg = config(*overrides, "method=lb_dr")

@@ -4,8 +4,8 @@ import warnings
 
 import pytest
 import torch
-from tensordict import TensorDict
 from torchrl.objectives.value import TD0Estimator
+from transitions import transitions
 
 from torchrl_lb import LOWER_BOUND_KEY, LowerBoundedTDEstimator
 
@@ -13,16 +13,7 @@ INF = math.inf
 
 
 def batch(reward, terminated, bound=None, steps=None):
-    n = len(reward)
-    term = torch.tensor(terminated).view(n, 1)
-    data = TensorDict(
-        {"next": {"reward": torch.tensor(reward).view(n, 1), "done": term.clone(), "terminated": term}}, [n]
-    )
-    if bound is not None:
-        data.set(LOWER_BOUND_KEY, torch.tensor(bound).view(n, 1))
-    if steps is not None:
-        data.set("steps_to_next_obs", torch.tensor(steps).view(n, 1))
-    return data
+    return transitions(terminated, reward, bound=bound, steps_to_next_obs=steps)
 
 
 def estimate(estimator, data, next_value):
@@ -112,12 +103,9 @@ def test_per_kind_diagnostics_split_frac_bound_higher():
 
     est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
     # targets r + 0.5 * 2 = 1 + 1 = 2 everywhere; bounds 5 (return), 3 (goal), 1 (goal, lower), -inf (none)
-    td = TensorDict({
-        "lower_bound": torch.tensor([[5.0], [3.0], [1.0], [-float("inf")]]),
-        "lower_bound_kind": torch.tensor([BOUND_KIND_RETURN, BOUND_KIND_GOAL, BOUND_KIND_GOAL, BOUND_KIND_NONE],
-                                         dtype=torch.int8),
-        "next": {"reward": torch.ones(4, 1), "done": torch.zeros(4, 1, dtype=torch.bool),
-                 "terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4])
+    kinds = torch.tensor([BOUND_KIND_RETURN, BOUND_KIND_GOAL, BOUND_KIND_GOAL, BOUND_KIND_NONE], dtype=torch.int8)
+    td = transitions([False] * 4, [1.0] * 4, bound=[5.0, 3.0, 1.0, -float("inf")],
+                     entries={"lower_bound_kind": kinds})
     out = est.value_estimate(td, next_value=torch.full((4, 1), 2.0)).squeeze(-1)
     assert out.tolist() == [5.0, 3.0, 2.0, 2.0]
     assert float(est.diagnostics["frac_bound_higher"]) == 0.5

@@ -5,19 +5,19 @@ import gymnasium_robotics
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule
 from torchrl.data import LazyTensorStorage
 
 from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.data.hindsight import OFFSET_KEY
 from torchrl_lb.envs import EpisodicGoalWrapper
+from torchrl_lb.trainer.config import EnvConfig
 from torchrl_lb.trainer.envs import env_factory, goal_reward_fn
-from torchrl_lb.trainer.loop import evaluate
+from torchrl_lb.trainer.evaluation import evaluate
 
 gym.register_envs(gymnasium_robotics)
-REACH = OmegaConf.create({"name": "FetchReach-v4", "gym_module": "gymnasium_robotics", "goal_env": True,
-                          "episodic": True, "info_keys": ["is_success"]})
+REACH = EnvConfig(name="FetchReach-v4", gym_module="gymnasium_robotics", goal_env=True,
+                  episodic=True, info_keys=["is_success"])
 
 
 def reach_controller(observation: np.ndarray, goal: np.ndarray) -> np.ndarray:

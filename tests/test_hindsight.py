@@ -13,6 +13,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage
+from transitions import transitions
 
 from torchrl_lb import DiscountedReturnToGo
 from torchrl_lb._keys import BOUND_KIND_GOAL, BOUND_KIND_KEY, BOUND_KIND_NONE, BOUND_KIND_RETURN, LOWER_BOUND_KEY
@@ -74,16 +75,11 @@ class GoalTaskSimulation:
             return torch.tensor([[row[name] for row in column] for column in columns], dtype=dtype)
 
         pos, nxt, goal = field("pos"), field("next_pos"), field("goal")
-        terminated, truncated = field("terminated", torch.bool)[..., None], field("truncated", torch.bool)[..., None]
-        n, t = len(columns), len(columns[0])
-        return TensorDict({
-            "row_id": field("id", torch.long),
-            "observation": pos, "achieved_goal": pos, "desired_goal": goal, "is_init": field("is_init", torch.bool)[..., None],
-            "collector": {"traj_ids": field("traj", torch.long)},
-            "next": {"observation": nxt, "achieved_goal": nxt, "desired_goal": goal,
-                     "reward": field("reward")[..., None], "terminated": terminated, "truncated": truncated,
-                     "done": terminated | truncated},
-        }, [n, t])
+        return transitions(field("terminated", torch.bool), field("reward"), truncated=field("truncated", torch.bool),
+                           traj_ids=field("traj", torch.long), is_init=field("is_init", torch.bool), observation=pos,
+                           next_observation=nxt, entries={"row_id": field("id", torch.long), "achieved_goal": pos,
+                                                          "desired_goal": goal},
+                           next_entries={"achieved_goal": nxt, "desired_goal": goal})
 
 
 def episode_rows(sim: GoalTaskSimulation, row: dict) -> list[dict]:

@@ -14,6 +14,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import MultiStepTransform
+from transitions import transitions
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, FlattenBatch, multi_step_transforms
@@ -43,16 +44,10 @@ def streams(num_envs: int, steps: int, writes: int, seed: int, terminated_key: s
                 first[e] = terminated or truncated
                 if first[e]:
                     traj[e], next_traj = next_traj, next_traj + 1
-        terminated = torch.tensor(cols["terminated"]).unsqueeze(-1)
-        truncated = torch.tensor(cols["truncated"]).unsqueeze(-1)
         obs = torch.randn(num_envs, steps, 2)
-        batches.append(TensorDict({
-            "row_id": torch.tensor(cols["row"]), "observation": obs,
-            "is_init": torch.tensor(cols["init"]).unsqueeze(-1),
-            "collector": {"traj_ids": torch.tensor(cols["traj"])},
-            "next": {"observation": obs + 1, "reward": torch.tensor(cols["reward"]).unsqueeze(-1),
-                     terminated_key: terminated, "truncated": truncated, "done": terminated | truncated},
-        }, [num_envs, steps]))
+        batches.append(transitions(cols["terminated"], cols["reward"], truncated=cols["truncated"], traj_ids=cols["traj"],
+                                   is_init=cols["init"], observation=obs, next_observation=obs + 1,
+                                   terminated_key=terminated_key, entries={"row_id": torch.tensor(cols["row"])}))
     return batches
 
 

@@ -3,7 +3,8 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from torchrl_lb.trainer.normalization import ConcatInputs, RunningNorm
+from torchrl_lb.trainer.networks import ConcatInputs
+from torchrl_lb.trainer.normalization import RunningNorm
 
 
 def test_statistics_match_torch_over_all_batches_and_clip():

@@ -7,18 +7,19 @@ import math
 
 import pytest
 import torch
-from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs.utils import RandomPolicy
-from trainer_configs import config
+from torchrl.modules import ProbabilisticActor
+from trainer_configs import config, install_method, replay_buffer
+from transitions import transitions
 
 from torchrl_lb import LOWER_BOUND_KEY
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.loop import check_config
-from torchrl_lb.trainer.methods import install_method, replay_buffer
+from torchrl_lb.trainer.methods.related import recording_actor, target_log_prob
+from torchrl_lb.trainer.validation import check_config
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY
 
 GAMMA = 0.9
@@ -111,6 +112,12 @@ def test_sub_trajectories_are_consecutive_steps_of_one_episode(method, slice_len
                 assert bool(slices[b, t]["next", "truncated"]) == (t == slice_len - 1)
 
 
+def behaviour_policy(algo):
+    """The collecting policy that Retrace installs: a stochastic actor also records log mu of its actions."""
+    policy = algo.exploration_policy
+    return recording_actor(policy) if isinstance(policy, ProbabilisticActor) else policy
+
+
 def lambda_return(reward, next_value, terminated, gamma, lmbda):
     """Reference TD(lambda) of one slice, step by step; the last row is its one-step target."""
     out = [0.0] * len(reward)
@@ -153,15 +160,12 @@ def test_torchrl_td_lambda_runs_on_past_a_termination_without_done():
 
 def crafted_slices():
     """Two slices of three rows: rewards, flags, Q'(s, a), log pi and log mu by hand."""
-    done = torch.tensor([False, False, True, False, False, True]).view(6, 1)
-    terminated = torch.tensor([False, False, False, False, False, True]).view(6, 1)
-    return TensorDict({
-        "q_taken": torch.tensor([0.5, 1.0, 1.5, 2.0, 2.0, 2.0]),
-        "log_pi": torch.tensor([0.0, math.log(0.25), math.log(0.8), 0.0, -math.inf, 0.0]),
-        BEHAVIOUR_LOG_PROB_KEY: torch.tensor([0.0, math.log(0.5), math.log(0.4), 0.0, 0.0, 0.0]),
-        "next": {"reward": torch.tensor([1.0, 2.0, 3.0, 1.0, 1.0, 1.0]).view(6, 1), "done": done,
-                 "terminated": terminated},
-    }, [6])
+    return transitions([False, False, False, False, False, True], [1.0, 2.0, 3.0, 1.0, 1.0, 1.0],
+                       done=[False, False, True, False, False, True], entries={
+                           "q_taken": torch.tensor([0.5, 1.0, 1.5, 2.0, 2.0, 2.0]),
+                           "log_pi": torch.tensor([0.0, math.log(0.25), math.log(0.8), 0.0, -math.inf, 0.0]),
+                           BEHAVIOUR_LOG_PROB_KEY: torch.tensor([0.0, math.log(0.5), math.log(0.4), 0.0, 0.0, 0.0]),
+                       })
 
 
 def test_retrace_estimator_by_hand():
@@ -221,8 +225,8 @@ def test_retrace_without_traces_is_the_one_step_loss(algo):
     cfg = config(f"env={env_name}", f"algo={algo}", "method=retrace", "method.lmbda=0", "algo.batch_size=30")
     make = env_factory(cfg.env)
     torch.manual_seed(0)
-    algo_ = build_algorithm(cfg.algo, make(), record_behaviour=True)
-    data = make().rollout(60, algo_.exploration_policy, break_when_any_done=False)
+    algo_ = build_algorithm(cfg.algo, make())
+    data = make().rollout(60, behaviour_policy(algo_), break_when_any_done=False)
     torch.manual_seed(1)
     plain = algo_.loss(data[:30].clone())
     install_method(cfg, algo_, replay_buffer(cfg))
@@ -265,10 +269,10 @@ def test_dqn_retrace_traces_follow_the_stored_actions(double_dqn):
 def test_behaviour_log_prob_is_the_collecting_actors(algo, env_name):
     cfg = config(f"env={env_name}", f"algo={algo}")
     make = env_factory(cfg.env)
-    algo_ = build_algorithm(cfg.algo, make(), record_behaviour=True)
-    data = make().rollout(20, algo_.exploration_policy)
+    algo_ = build_algorithm(cfg.algo, make())
+    data = make().rollout(20, behaviour_policy(algo_))
     with torch.no_grad():
-        torch.testing.assert_close(data[BEHAVIOUR_LOG_PROB_KEY].view(-1), algo_.log_prob(data).view(-1))
+        torch.testing.assert_close(data[BEHAVIOUR_LOG_PROB_KEY].view(-1), target_log_prob(algo_)(data).view(-1))
     assert BEHAVIOUR_LOG_PROB_KEY not in build_algorithm(cfg.algo, make()).exploration_policy(make().reset()).keys()
 
 
@@ -277,9 +281,9 @@ def test_behaviour_log_prob_is_the_collecting_actors(algo, env_name):
     (("method=nstep", "collector=multi_async"), "multi_sync"),
     (("method=td_lambda", "method.slice_len=500"), "slice_len"),
     (("method=opt_tight", "method.n_steps=0"), "n_steps"),
-    (("env=mountaincar", "method=q_lb", "+env.stochastic=true"), "deterministic"),
-    (("env=mountaincar", "method=nstep_lb_dr", "+env.stochastic=true"), "deterministic"),
-    (("env=mountaincar", "method=td_lambda", "+env.terminated_key=end-of-life"), "terminated but not done"),
+    (("env=mountaincar", "method=q_lb", "env.stochastic=true"), "deterministic"),
+    (("env=mountaincar", "method=nstep_lb_dr", "env.stochastic=true"), "deterministic"),
+    (("env=mountaincar", "method=td_lambda", "env.terminated_key=end-of-life"), "terminated but not done"),
 ])
 def test_impossible_settings_are_refused(overrides, match):
     with pytest.raises(ValueError, match=match):

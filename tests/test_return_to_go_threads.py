@@ -15,6 +15,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from transitions import transitions
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 
@@ -57,13 +58,9 @@ class EnvStream:
                 if last:
                     self.episodes[env] = self._new_episode()
         traj, reward, uid, done, terminated = zip(*rows)
-        n = len(rows)
-        done, terminated = torch.tensor(done).view(n, 1), torch.tensor(terminated).view(n, 1)
-        return TensorDict({
-            "uid": torch.tensor(uid), "collector": {"traj_ids": torch.tensor(traj)},
-            "next": {"reward": torch.tensor(reward).view(n, 1), "done": done, "terminated": terminated,
-                     "truncated": done & ~terminated},
-        }, [n])
+        done, terminated = torch.tensor(done), torch.tensor(terminated)
+        return transitions(terminated, reward, truncated=done & ~terminated, traj_ids=traj,
+                           entries={"uid": torch.tensor(uid)})
 
     def unfinished(self) -> None:
         """Episodes still running when the stream stops have no bound."""

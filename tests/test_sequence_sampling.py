@@ -13,6 +13,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, SliceSampler, TensorDictReplayBuffer
+from transitions import transitions
 
 from torchrl_lb.trainer.methods import sequence_sampler
 
@@ -54,13 +55,7 @@ class ChunkedEpisodes:
                 if ends:
                     self.envs[env_index] = self._new_episode()
         row_id, traj, step, terminated, truncated = (torch.tensor(column) for column in zip(*rows))
-        return TensorDict({
-            "row_id": row_id,
-            "collector": {"traj_ids": traj},
-            "step_count": step.unsqueeze(-1),
-            "next": {"terminated": terminated.unsqueeze(-1), "truncated": truncated.unsqueeze(-1),
-                     "done": (terminated | truncated).unsqueeze(-1)},
-        }, [len(rows)])
+        return transitions(terminated, truncated=truncated, traj_ids=traj, step_count=step, entries={"row_id": row_id})
 
     def windows(self, alive: set[int], slice_len: int) -> set[tuple[int, ...]]:
         """Every run of ``slice_len`` consecutive rows of one episode whose rows are all stored."""

@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from hydra import compose, initialize_config_dir
-from trainer_configs import CONFIG_DIR
+from trainer_configs import CONFIG_DIR, run_logs
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,7 +26,7 @@ def test_two_job_local_multirun_in_parallel_feeds_the_report(tmp_path):
     runs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
     assert runs == ["CartPole-v1_dqn_lb_dr_seed0", "CartPole-v1_dqn_none_seed0"]
     for run in runs:
-        assert (sweep / run / "logs" / "scalars" / "eval" / "return.csv").read_text().strip()
+        assert [step for step, _ in run_logs(sweep / run)["eval/return"]] == [200, 400]
     report = subprocess.run([str(Path(sys.executable).parent / "torchrl-lb-report"), str(sweep), "--threshold", "20"],
                             capture_output=True, text=True, timeout=300)  # the console entry point
     assert report.returncode == 0, report.stderr[-2000:]

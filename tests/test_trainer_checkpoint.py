@@ -7,15 +7,15 @@ from pathlib import Path
 
 import pytest
 import torch
+from hydra.errors import ConfigCompositionException
 from tensordict import TensorDict
 from torchrl.checkpoint import CheckpointError
-from trainer_configs import SMOKE, config
+from trainer_configs import SMOKE, config, train
 
-from torchrl_lb.trainer import train
 from torchrl_lb.trainer.algorithms import build_algorithm
+from torchrl_lb.trainer.builders import make_collector
 from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, config_differences
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.loop import _collector
 
 RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=1000", "checkpoint.every_frames=300"]
 
@@ -54,11 +54,17 @@ def test_rotation_keeps_the_last_keep(tmp_path):
     assert [path.name for path in _checkpoints(tmp_path)] == [f"frames-000000000{n}00" for n in (7, 8, 9)]
 
 
-@pytest.mark.parametrize("keep", ["0", "-1", "1.5", "two", "true", "null"])
+@pytest.mark.parametrize("keep", ["0", "-1"])
 def test_keep_must_be_a_positive_integer(keep, tmp_path):
-    with pytest.raises(ValueError, match=r"checkpoint.keep must be (in \[1, inf\]|an integer|set)"):
+    with pytest.raises(ValueError, match=r"checkpoint.keep must be in \[1, inf\]"):
         train(config(*RUN, f"checkpoint.keep={keep}"), run_dir=tmp_path)
     assert not (tmp_path / "logs").exists()
+
+
+@pytest.mark.parametrize("keep", ["1.5", "two", "true", "null"])
+def test_keep_of_another_type_is_refused_when_composing(keep):
+    with pytest.raises(ConfigCompositionException, match="checkpoint.keep"):
+        config(*RUN, f"checkpoint.keep={keep}")
 
 
 def test_deleted_buffer_file_refuses_the_resume(run_copy):
@@ -131,18 +137,23 @@ def test_collector_state_restores_the_trajectory_id_pool(tmp_path):
     new trajectories past every id handed out before (without it, it starts from 0 again)."""
     cfg = config(*RUN)
     env = env_factory(cfg.env)()
-    algo = build_algorithm(cfg.algo, env, record_behaviour=False)
+    algo = build_algorithm(cfg.algo, env)
     env.close()
 
     def ids_of(collector, batches: int) -> torch.Tensor:
         iterator = iter(collector)
         return torch.cat([next(iterator)["collector", "traj_ids"].reshape(-1) for _ in range(batches)])
 
-    first = _collector(cfg, algo, 0)
+    def collector(frames_done: int):
+        return make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
+                              total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
+                              seed=cfg.seed, frames_done=frames_done)
+
+    first = collector(0)
     stored = ids_of(first, 3)
     path = VerifiedCheckpoint(collector=first).save(tmp_path / "checkpoint")
     first.shutdown()
-    resumed, fresh = _collector(cfg, algo, 300), _collector(cfg, algo, 300)
+    resumed, fresh = collector(300), collector(300)
     result = VerifiedCheckpoint(collector=resumed).load(path)
     assert result.loaded == {"collector"} and resumed.state_dict()["frames"] == 300
     assert int(ids_of(resumed, 2).min()) > int(stored.max())

@@ -2,10 +2,9 @@
 import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigAttributeError
-from trainer_configs import SMOKE, config
+from trainer_configs import SMOKE, config, train
 
-from torchrl_lb.trainer import train
-from torchrl_lb.trainer.loop import check_config
+from torchrl_lb.trainer.validation import check_config
 
 
 def test_defaults_compose():

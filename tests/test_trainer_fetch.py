@@ -1,8 +1,7 @@
 """The Fetch pipeline end to end on FetchReach for a few hundred frames, with every method."""
 import pytest
-from trainer_configs import SMOKE, config
+from trainer_configs import SMOKE, config, train
 
-from torchrl_lb.trainer import train
 
 
 @pytest.mark.parametrize("method", ["none", "her", "lb_dr", "lb_gd", "lb_dr_gd"])
@@ -36,7 +35,7 @@ def test_action_penalty_reaches_the_losss_actor_parameters():
     env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, env)
     batch = env.rollout(5)
-    penalty = algo.extra_loss(batch)
+    penalty = algo.extra_losses["loss_action_l2"](batch)
     actions = algo.policy(batch.select("observation", "desired_goal").clone())["action"]
     assert torch.allclose(penalty, 0.05 * actions.square().mean())
     penalty.backward()

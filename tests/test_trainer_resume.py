@@ -8,9 +8,8 @@ import time
 from pathlib import Path
 
 import pytest
-from trainer_configs import SMOKE, config
+from trainer_configs import SMOKE, config, run_logs, train
 
-from torchrl_lb.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=3000",
@@ -26,17 +25,9 @@ def _frames(checkpoint: Path) -> int:
     return int(checkpoint.name.split("-")[1])
 
 
-def _metrics(run_dir: Path) -> dict[str, dict[int, str]]:
+def _metrics(run_dir: Path) -> dict[str, dict[int, float]]:
     """Every logged scalar but wall-clock rates, as {name: {step: value}} (last value wins)."""
-    scalars = run_dir / "logs" / "scalars"
-    out = {}
-    for path in scalars.rglob("*.csv"):
-        name = str(path.relative_to(scalars))
-        if name.startswith("perf"):
-            continue
-        rows = (line.split(",") for line in path.read_text().split())
-        out[name] = {int(step): value for step, value in rows}
-    return out
+    return {name: dict(rows) for name, rows in run_logs(run_dir).items()}
 
 
 def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
@@ -114,7 +105,7 @@ def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_p
     run = ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single", *SMOKE[1:],
            "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
     expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
-    assert "train/loss_action_l2.csv" in expected and "lower_bound/frac_goal_bound_higher.csv" in expected
+    assert "train/loss_action_l2" in expected and "lower_bound/frac_goal_bound_higher" in expected
 
 
 @pytest.mark.parametrize("method,algo,env,every", [

@@ -1,8 +1,22 @@
-"""Every algorithm x method runs end to end on a classic task for a few hundred frames, and logs."""
+"""Every algorithm x method runs end to end on a classic task for a few hundred frames, and logs; every method
+installs what it is (its estimator, its buffer, its loss terms)."""
 import pytest
-from trainer_configs import SMOKE, config
+import torch
+from torchrl.collectors import Collector
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.envs.utils import RandomPolicy
+from torchrl.objectives.value import TD0Estimator, TDLambdaEstimator
+from trainer_configs import SMOKE, config, replay_buffer, run_logs, train
 
-from torchrl_lb.trainer import train
+from torchrl_lb import DiscountedReturnToGo, LowerBoundedTDEstimator
+from torchrl_lb.data import HindsightReplayBuffer
+from torchrl_lb.objectives.retrace import RetraceEstimator
+from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator
+from torchrl_lb.trainer.algorithms import build_algorithm
+from torchrl_lb.trainer.envs import env_factory
+from torchrl_lb.trainer.methods import method_of
+from torchrl_lb.transforms import N_STEP_TERMINATED_KEY
+
 
 ENV_OF = {"dqn": "mountaincar", "discrete_sac": "cartpole", "ddpg": "mountaincar_continuous",
           "td3": "mountaincar_continuous", "sac": "mountaincar_continuous"}
@@ -18,8 +32,7 @@ def test_smoke_run(algo, method, tmp_path):
     assert any(key.startswith("train/loss") for key in metrics)
     assert "train/q_value" in metrics and "perf/frames_per_s" in metrics and "perf/updates_per_s" in metrics
     assert ("lower_bound/frac_bound_higher" in metrics) == (method == "lb_dr")
-    scalars = tmp_path / "logs" / "scalars"
-    assert (scalars / "eval" / "return.csv").read_text().strip()
+    assert run_logs(tmp_path)["eval/return"][-1] == (400, metrics["eval/return"])
     assert (tmp_path / "config.yaml").exists()
 
 
@@ -60,7 +73,7 @@ def test_epsilon_policy_acts_randomly_in_evaluation_only_that_often(algo):
 
     from torchrl_lb.trainer.algorithms import build_algorithm
     from torchrl_lb.trainer.envs import env_factory
-    from torchrl_lb.trainer.loop import _eval_policy
+    from torchrl_lb.trainer.evaluation import eval_policy
 
     cfg = config(f"algo={algo}", f"env={ENV_OF[algo]}", "eval.policy=epsilon", "eval.epsilon=0.3")
     env = env_factory(cfg.env)()
@@ -70,7 +83,7 @@ def test_epsilon_policy_acts_randomly_in_evaluation_only_that_often(algo):
     states["observation"] = states["observation"] + 0.1 * torch.randn_like(states["observation"])
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         greedy = algo_.policy(states.clone())["action"]
-        taken = _eval_policy(cfg.eval, algo_, env)(states.clone())["action"]
+        taken = eval_policy(cfg.eval, algo_, env)(states.clone())["action"]
         again = algo_.policy(states.clone())["action"]
     assert torch.equal(greedy, again)  # the actor itself is deterministic here
     changed = (taken != greedy).flatten(1).any(-1).float().mean()
@@ -124,3 +137,50 @@ def test_ray_collector_feeds_the_lower_bounded_buffer(tmp_path):
                  *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics
+
+
+#: method -> (the loss's estimator, the buffer's class, whether rows get the return bound, its extra loss terms)
+INSTALLED = {
+    "none": (TD0Estimator, TensorDictReplayBuffer, False, set()),
+    "lb_dr": (LowerBoundedTDEstimator, TensorDictReplayBuffer, True, set()),
+    "nstep": (TD0Estimator, TensorDictReplayBuffer, False, set()),
+    "nstep_lb_dr": (LowerBoundedTDEstimator, TensorDictReplayBuffer, True, set()),
+    "td_lambda": (TDLambdaEstimator, TensorDictReplayBuffer, False, set()),
+    "retrace": (RetraceEstimator, TensorDictReplayBuffer, False, set()),
+    "opt_tight": (OptimalityTighteningEstimator, TensorDictReplayBuffer, False, {"loss_tightening"}),
+    "q_lb": (TD0Estimator, TensorDictReplayBuffer, True, {"loss_value_lower_bound"}),
+    "her": (TD0Estimator, HindsightReplayBuffer, False, set()),
+    "lb_gd": (LowerBoundedTDEstimator, HindsightReplayBuffer, False, set()),
+    "lb_dr_gd": (LowerBoundedTDEstimator, HindsightReplayBuffer, True, set()),
+}
+
+
+@pytest.mark.parametrize("method", sorted(INSTALLED))
+def test_each_method_installs_what_it_is(method):
+    """The loss's estimator is the method's (exactly that class), its buffer is the method's, the return bound is
+    made where the method needs it, and its extra loss terms are there; n-step methods' targets bootstrap from
+    n steps ahead with the n-step termination."""
+    goal = method in ("her", "lb_gd", "lb_dr_gd")
+    cfg = config("algo=ddpg" if goal else "algo=dqn", "env=fetch_reach" if goal else "env=cartpole",
+                 f"method={method}", "algo.batch_size=32")
+    make = env_factory(cfg.env)
+    algo = build_algorithm(cfg.algo, make())
+    rb = replay_buffer(cfg)
+    installed = method_of(cfg)
+    extra = installed.install(algo, rb, cfg.algo.gamma, cfg.env)
+    estimator, buffer, return_bound, extra_losses = INSTALLED[method]
+    assert type(algo.loss.value_estimator) is estimator
+    assert type(rb) is buffer
+    assert any(isinstance(t, DiscountedReturnToGo) for t in rb.transform) == return_bound
+    assert set(extra) == extra_losses
+    if goal:
+        assert rb.goal_bound == (method != "her")
+    if method.startswith("nstep"):
+        assert algo.loss.tensor_keys.terminated == N_STEP_TERMINATED_KEY
+        collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=100, total_frames=300)
+        collector.set_seed(0)
+        for data in collector:
+            installed.write(rb, data)
+        collector.shutdown()
+        steps = rb[:]["steps_to_next_obs"]  # every stored row: some end within n steps of a termination
+        assert int(steps.max()) == cfg.method.n_steps and bool((steps < cfg.method.n_steps).any())

@@ -1,15 +1,14 @@
 """Success rate: exposed from the env's info dict by config, measured by evaluation, logged by the trainer."""
 import line_reach  # noqa: F401  (registers LineReach-v0)
 import torch
-from omegaconf import OmegaConf
 from tensordict.nn import TensorDictModule
-from trainer_configs import SMOKE, config
+from trainer_configs import SMOKE, config, run_logs, train
 
-from torchrl_lb.trainer import train
+from torchrl_lb.trainer.config import EnvConfig
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.loop import evaluate
+from torchrl_lb.trainer.evaluation import evaluate
 
-ENV = OmegaConf.create({"name": line_reach.ENV_ID, "max_episode_steps": None, "info_keys": ["is_success"]})
+ENV = EnvConfig(name=line_reach.ENV_ID, max_episode_steps=None, info_keys=["is_success"])
 
 
 def _constant_policy(env, action: int) -> TensorDictModule:
@@ -26,13 +25,13 @@ def test_success_rate_is_measured_per_episode():
 
 
 def test_env_without_info_keys_reports_no_success_rate():
-    env = env_factory(OmegaConf.create({"name": line_reach.ENV_ID, "max_episode_steps": None}))()
+    env = env_factory(EnvConfig(name=line_reach.ENV_ID, max_episode_steps=None))()
     assert "eval/success_rate" not in evaluate(_constant_policy(env, 1), env, episodes=1, max_steps=50)
 
 
 def test_trainer_logs_success_rate(tmp_path):
-    cfg = config("algo=dqn", "env=cartpole", f"env.name={line_reach.ENV_ID}", "+env.info_keys=[is_success]",
+    cfg = config("algo=dqn", "env=cartpole", f"env.name={line_reach.ENV_ID}", "env.info_keys=[is_success]",
                  "method=lb_dr", *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert 0.0 <= metrics["eval/success_rate"] <= 1.0
-    assert (tmp_path / "logs" / "scalars" / "eval" / "success_rate.csv").read_text().strip()
+    assert run_logs(tmp_path)["eval/success_rate"] == [(400, metrics["eval/success_rate"])]

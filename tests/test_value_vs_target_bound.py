@@ -12,15 +12,14 @@ values are ``v(S0) = v(S1) = 0``; training starts from an over-estimate, ``Q = 5
 """
 import pytest
 import torch
-from omegaconf import OmegaConf
-from tensordict import TensorDict
 from torch import nn
 from torchrl.modules import QValueActor
 from torchrl.objectives import DQNLoss
+from transitions import transitions
 
-from torchrl_lb import LOWER_BOUND_KEY
 from torchrl_lb.trainer.algorithms import Algorithm
-from torchrl_lb.trainer.methods import install_method
+from torchrl_lb.trainer.config import EnvConfig
+from torchrl_lb.trainer.methods import METHODS
 
 GAMMA = 0.9
 S0, S1 = [1.0, 0.0], [0.0, 1.0]
@@ -35,13 +34,8 @@ def replay(rewards):
         reward += [0.0, r]
         term += [False, True]
         bound += [GAMMA * r, r]
-    n = len(obs)
-    col = lambda xs, dtype=torch.float32: torch.tensor(xs, dtype=dtype).view(n, 1)  # noqa: E731
-    return TensorDict({
-        "observation": torch.tensor(obs), "action": torch.ones(n, 1), LOWER_BOUND_KEY: col(bound),
-        "next": {"observation": torch.tensor(nxt), "reward": col(reward), "done": col(term, torch.bool),
-                 "terminated": col(term, torch.bool)},
-    }, [n])
+    return transitions(term, reward, observation=obs, next_observation=nxt, action=torch.ones(len(obs), 1),
+                       bound=bound)
 
 
 def train(method: str, rewards, steps: int = 400, td_loss: bool = True):
@@ -52,8 +46,8 @@ def train(method: str, rewards, steps: int = 400, td_loss: bool = True):
     loss = DQNLoss(actor, action_space="one-hot", delay_value=False)
     loss.make_value_estimator(gamma=GAMMA)
     algo = Algorithm(loss=loss, policy=actor, exploration_policy=actor, target_updater=None, anneal=None)
-    cfg = OmegaConf.create({"method": {"name": method, "alpha": 1.0, "coef": 1.0}})
-    extra = install_method(cfg, algo, None)
+    settings = {"coef": 1.0} if method == "q_lb" else {}
+    extra = METHODS[method](**settings).install(algo, None, GAMMA, EnvConfig(name="chain"))
     optim = torch.optim.SGD(table.parameters(), lr=0.1)
     batch = replay(rewards)
     for _ in range(steps):

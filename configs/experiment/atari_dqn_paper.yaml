@@ -3,7 +3,7 @@
 # torso, Adam 5e-4, 1M buffer on disk, epsilon annealed from 1 to 0.01 over the first 1M frames, hard target
 # copy every 2000 updates). `method=lb_dr` adds the return bound.
 defaults:
-  - atari_sac_paper
+  - atari_paper_pipeline
   - override /algo: dqn
   - _self_
 

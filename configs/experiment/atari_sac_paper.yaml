@@ -6,26 +6,9 @@
 # For lb-DR the paper uses 8 updates of 250 and no reward clipping: experiment=atari_sac_lb_dr_paper.
 # `train.py experiment=atari_sac_paper env=atari_qbert seed=0`
 defaults:
-  - override /env: atari_breakout
+  - atari_paper_pipeline
   - override /algo: discrete_sac
-  - override /method: none
-  - override /collector: multi_sync
-
-total_frames: 12000000
-eval:
-  every_frames: 240000  # 1000 iterations
-  episodes: 100
-  max_steps: 27000  # 108k frames: ALE's cap
-  policy: epsilon
-  epsilon: 0.05
-checkpoint:
-  every_frames: 1000000
-buffer:
-  storage: memmap
-
-collector:
-  num_workers: 15
-  num_envs: 2
+  - _self_
 
 algo:
   gamma: 0.99

@@ -1,4 +1,6 @@
-"""One off-policy trainer, assembled from TorchRL parts, that every entry point in sota-implementations/ uses.
+"""The parts of the off-policy trainer of ``sota-implementations/train.py``, assembled from TorchRL: its config
+schema (:mod:`~torchrl_lb.trainer.config`), algorithms, methods, envs, networks, evaluation, checkpoints and
+checks. The training loop itself is the script's ``main()``, to be read top to bottom and forked.
 
 It needs the ``trainer`` extra (Hydra, gymnasium, tqdm): ``pip install "torchrl-lb[trainer]"``.
 """
@@ -6,7 +8,3 @@ from torchrl_lb._extras import require
 
 for _module in ("omegaconf", "hydra", "gymnasium", "tqdm"):
     require(_module, "trainer")
-
-from torchrl_lb.trainer.loop import train  # noqa: E402 - after the check, so a missing extra is named
-
-__all__ = ["train"]

@@ -26,6 +26,7 @@ from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
+from omegaconf import DictConfig, OmegaConf
 from torchrl.checkpoint import (
     Checkpoint,
     CheckpointAdapter,
@@ -47,6 +48,9 @@ __all__ = [
     "check_resumable",
     "config_differences",
     "DIGEST_FILE",
+    "run_config",
+    "restore",
+    "load_components",
 ]
 
 #: The file, in each component's folder, with the size and SHA-256 of every other file of that folder.
@@ -240,3 +244,39 @@ def check_resumable(path: Path, config: Mapping[str, Any]) -> None:
             f"Checkpoint {path} was written by a run with another config ({'; '.join(differences)}); resume with "
             "the same config (see the run's config.yaml)."
         )
+
+
+def run_config(cfg: DictConfig) -> dict:
+    """What must match between a run and its resumption: everything but how it is watched, where it writes
+    (Hydra's output directory of the resuming call), how it is resumed, or how many checkpoints are kept."""
+    config = {key: OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
+              for key, value in ((key, cfg[key]) for key in cfg if key not in _NOT_COMPARED)}
+    config["checkpoint"].pop("keep")
+    return config
+
+
+#: Top-level keys a resumed run may change (run_dir is not even resolved: outside a Hydra run it has no value).
+_NOT_COMPARED = ("resume", "progress_bar", "num_threads", "run_dir")
+
+
+def restore(cfg: DictConfig, rotation: CheckpointRotation, checkpoint: VerifiedCheckpoint) -> Path:
+    """Checks the latest checkpoint (the config first, from its manifest; then the size and digest of every
+    file) and loads all it holds but the collector and the RNG states, which come once the collector is built.
+    Returns its path."""
+    remove_partial_writes(rotation)
+    path = latest_checkpoint(rotation)
+    check_resumable(path, run_config(cfg))
+    try:
+        checkpoint.verify(path)
+    except CheckpointError as error:
+        raise CheckpointError(f"Checkpoint {path} is corrupt or incomplete and cannot be resumed: {error}") from error
+    load_components(checkpoint, path, [name for name in checkpoint.components if name not in ("collector", "rng")])
+    return path
+
+
+def load_components(checkpoint: VerifiedCheckpoint, path: Path, components: list[str]) -> None:
+    """Loads ``components`` (verified already); a clear error if they cannot be."""
+    try:
+        checkpoint.load(path, components=components, verify=False)
+    except Exception as error:  # noqa: BLE001 - any failure here means the checkpoint cannot be used
+        raise CheckpointError(f"Checkpoint {path} is corrupt or incomplete and cannot be resumed: {error}") from error

@@ -9,7 +9,6 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from omegaconf import DictConfig
 from torchrl.data import Bounded, Categorical, OneHot
 from torchrl.envs import (
     Compose,
@@ -26,6 +25,7 @@ from torchrl.envs.libs.gym import default_info_dict_reader
 
 from torchrl_lb.envs import EpisodicGoalWrapper
 from torchrl_lb.envs.atari import make_atari_env
+from torchrl_lb.trainer.config import EnvConfig
 
 __all__ = ["env_factory", "goal_reward_fn", "is_discrete"]
 
@@ -57,7 +57,7 @@ def _make_one(
     )
 
 
-def env_factory(env_cfg: DictConfig, num_envs: int = 1, *, evaluation: bool = False) -> Callable[[], EnvBase]:
+def env_factory(env_cfg: EnvConfig, num_envs: int = 1, *, evaluation: bool = False) -> Callable[[], EnvBase]:
     """A picklable callable building the task, batched over ``num_envs`` in one process if more than one.
 
     ``env_cfg.info_keys`` names entries of the gym ``info`` dict to expose (``is_success`` for goal tasks);
@@ -66,30 +66,28 @@ def env_factory(env_cfg: DictConfig, num_envs: int = 1, *, evaluation: bool = Fa
     builds :func:`~torchrl_lb.envs.atari.make_atari_env` (rewards clipped by ``clip_rewards``, except with
     ``evaluation``, which scores the game).
     """
-    if env_cfg.get("kind") == "atari":  # evaluation scores the game: no reward clipping
+    if env_cfg.kind == "atari":  # evaluation scores the game: no reward clipping
         make = partial(
             make_atari_env, env_cfg.name, frame_skip=env_cfg.frame_skip,
             clip_rewards=env_cfg.clip_rewards and not evaluation,
-            repeat_action_probability=env_cfg.get("repeat_action_probability"),
+            repeat_action_probability=env_cfg.repeat_action_probability,
         )
         return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
     make = partial(
-        _make_one, env_cfg.name, env_cfg.get("max_episode_steps"), tuple(env_cfg.get("info_keys") or ()),
-        env_cfg.get("gym_module"), bool(env_cfg.get("goal_env", False) and env_cfg.get("episodic", False)),
-        _make_kwargs(env_cfg),
+        _make_one, env_cfg.name, env_cfg.max_episode_steps, tuple(env_cfg.info_keys), env_cfg.gym_module,
+        env_cfg.goal_env and env_cfg.episodic, _make_kwargs(env_cfg),
     )
     return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
 
 
-def _make_kwargs(env_cfg: DictConfig) -> tuple:
+def _make_kwargs(env_cfg: EnvConfig) -> tuple:
     """``env.make_kwargs`` (extra ``gymnasium.make`` arguments, e.g. a Pioneer backend), hashable."""
-    kwargs = env_cfg.get("make_kwargs") or {}
-    return tuple(sorted(dict(kwargs).items()))
+    return tuple(sorted(dict(env_cfg.make_kwargs).items()))
 
 
-def goal_reward_fn(env_cfg: DictConfig) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
+def goal_reward_fn(env_cfg: EnvConfig) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
     """The goal env's own vectorised ``compute_reward(achieved, desired, info)``, on tensors."""
-    env = _gym_make(env_cfg.name, None, env_cfg.get("gym_module"), False, _make_kwargs(env_cfg))
+    env = _gym_make(env_cfg.name, None, env_cfg.gym_module, False, _make_kwargs(env_cfg))
     unwrapped = env.unwrapped
     if not hasattr(unwrapped, "compute_reward"):
         raise ValueError(f"{env_cfg.name} has no compute_reward: it is not a goal env.")

@@ -6,8 +6,6 @@ training is refused here instead, with the knob named.
 """
 from __future__ import annotations
 
-import importlib
-import inspect
 import math
 import tempfile
 from dataclasses import dataclass
@@ -17,7 +15,8 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_lb.trainer.methods import METHODS, check_method
+from torchrl_lb.trainer.determinism import env_stochasticity
+from torchrl_lb.trainer.methods import method_of
 
 __all__ = ["Range", "RANGES", "check_config", "check_outputs", "env_stochasticity"]
 
@@ -112,9 +111,8 @@ def check_config(cfg: DictConfig) -> None:
     """Refuses, before anything is built or trained, a config that cannot run as meant: a knob out of its range,
     an impossible combination, or lb-DR on a stochastic env."""
     _check_ranges(cfg)
-    check_method(cfg)
+    method_of(cfg).check(cfg)
     _check_combinations(cfg)
-    _check_deterministic(cfg)
 
 
 def _check_ranges(cfg: DictConfig) -> None:
@@ -144,91 +142,13 @@ def _check_combinations(cfg: DictConfig) -> None:
         raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {cfg.buffer.storage!r}.")
 
 
-def env_stochasticity(env_cfg: DictConfig) -> str | None:
-    """Why the env's transitions are random (None if nothing is known to make them so): ``env.stochastic``,
-    sticky actions or a random frame skip (ALE), slippery or rainy toy-text tasks, LunarLander's engine
-    dispersion, Blackjack's cards. Random initial states are fine: a return from a state is still achievable
-    from it."""
-    if env_cfg.get("stochastic", False):
-        return "env.stochastic is set"
-    made = _env_kwargs(env_cfg)
-    if made is None:
-        return None
-    kwargs, entry = made
-    name = env_cfg.name
-    sticky = kwargs.get("repeat_action_probability", 0.0) or 0.0
-    if sticky > 0:
-        return f"{name} repeats the previous action with probability {sticky} (sticky actions)"
-    frameskip = kwargs.get("frameskip")
-    if isinstance(frameskip, (tuple, list)):
-        low, high = frameskip
-        return f"{name} skips a random {low} to {high - 1} frames per step (frameskip={tuple(frameskip)})"
-    for flag in ("is_slippery", "is_rainy", "fickle_passenger"):
-        if kwargs.get(flag):
-            return f"{name} has {flag}=True (random moves)"
-    if entry.endswith(":LunarLander"):
-        return f"{name} disperses every engine impulse at random (and may blow wind)"
-    if entry.endswith(":BlackjackEnv"):
-        return f"{name} deals cards at random"
-    return None
-
-
-def _env_kwargs(env_cfg: DictConfig) -> tuple[dict, str] | None:
-    """The kwargs the env is made with (its constructor's defaults, its registration's, then the config's), and
-    its entry point; None if the id is not registered (the env factory will say so)."""
-    import gymnasium as gym
-
-    try:
-        if env_cfg.get("kind") == "atari":
-            gym.register_envs(importlib.import_module("ale_py"))
-        elif env_cfg.get("gym_module"):
-            gym.register_envs(importlib.import_module(env_cfg.gym_module))
-        spec = gym.spec(env_cfg.name)
-    except (gym.error.Error, ImportError):
-        return None
-    kwargs = _constructor_defaults(spec.entry_point)
-    kwargs.update(spec.kwargs)
-    kwargs.update(dict(env_cfg.get("make_kwargs") or {}))
-    if env_cfg.get("repeat_action_probability") is not None:
-        kwargs["repeat_action_probability"] = env_cfg.repeat_action_probability
-    return kwargs, str(spec.entry_point)
-
-
-def _constructor_defaults(entry_point: Any) -> dict:
-    """The default arguments of the env class behind ``entry_point`` (FrozenLake is slippery by default)."""
-    from gymnasium.envs.registration import load_env_creator
-
-    try:
-        creator = load_env_creator(entry_point) if isinstance(entry_point, str) else entry_point
-        parameters = inspect.signature(creator).parameters.values()
-    except Exception:  # noqa: BLE001 - e.g. Box2D missing: the env factory reports it; judge by the id alone
-        return {}
-    return {p.name: p.default for p in parameters if p.default is not inspect.Parameter.empty}
-
-
-def _check_deterministic(cfg: DictConfig) -> None:
-    """Empirical returns lower-bound the optimal value only in deterministic envs: refuse lb-DR on a stochastic
-    one unless ``alpha < 1`` or ``method.allow_stochastic``."""
-    if (not METHODS[cfg.method.name].return_bound or cfg.method.get("alpha", 1.0) < 1.0
-            or cfg.method.get("allow_stochastic", False)):
-        return
-    reason = env_stochasticity(cfg.env)
-    if reason:
-        raise ValueError(
-            f"method={cfg.method.name} bounds the target with the return actually experienced, which lower-bounds "
-            f"the value only in a deterministic env, but {reason}: a lucky return would over-estimate the value "
-            "(paper, Appendix A.6). Use a deterministic env (e.g. <Game>NoFrameskip-v4, "
-            "env.repeat_action_probability=0), method.alpha < 1, or method.allow_stochastic=true to accept the bias."
-        )
-
-
 def check_outputs(cfg: DictConfig, run_dir: Path) -> None:
     """Refuses, before training, output places that would fail later: the run directory, its checkpoint
     directory (when checkpoints are on) and the memmap scratch directory must be writable directories."""
     places = {"the run directory": run_dir}
     if cfg.checkpoint.every_frames:
         places["the checkpoint directory"] = run_dir / "checkpoints"
-    if cfg.buffer.storage == "memmap" and cfg.buffer.get("scratch_dir"):
+    if cfg.buffer.storage == "memmap" and cfg.buffer.scratch_dir:
         places["buffer.scratch_dir"] = Path(cfg.buffer.scratch_dir)
     for what, path in places.items():
         if path.exists() and not path.is_dir():

@@ -1,2 +1,0 @@
-kind: tensorboard
-experiment: logs

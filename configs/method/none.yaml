@@ -1,2 +1,0 @@
-# The baseline: the loss's plain TD(0) target.
-name: none

@@ -1,0 +1,86 @@
+"""The run's plumbing, from TorchRL parts: seeding, the collector and its env resets, the logger."""
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+
+import numpy as np
+import torch
+from omegaconf import OmegaConf
+from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector
+from torchrl.record.loggers import Logger, get_logger
+
+from torchrl_lb.collectors import ray_collector
+from torchrl_lb.trainer.algorithms import Algorithm
+from torchrl_lb.trainer.config import CollectorConfig, EnvConfig, LoggerConfig
+from torchrl_lb.trainer.envs import env_factory
+
+__all__ = ["seed_everything", "make_collector", "reset_envs", "make_logger"]
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, frames_per_batch: int,
+                   total_frames: int, init_random_frames: int, seed: int, frames_done: int = 0):
+    """TorchRL's collector of kind ``cfg.kind``, its envs reset with the seed of step ``frames_done``.
+
+    A resumed run then loads the collector's state (``load_state_dict``), frame counters included, so it is
+    built for the whole run; but TorchRL's RayCollector does not restore its own count (only its workers'),
+    so it is given the frames still to come.
+    """
+    kwargs = dict(
+        policy=algo.exploration_policy,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames - (frames_done if cfg.kind == "ray" else 0),
+        init_random_frames=init_random_frames,
+        device="cpu",
+    )
+    if cfg.kind == "single":
+        collector = Collector(env_factory(env, cfg.num_envs), **kwargs)
+    elif cfg.kind in ("multi_sync", "multi_async"):
+        kind = MultiSyncCollector if cfg.kind == "multi_sync" else MultiAsyncCollector
+        collector = kind([env_factory(env, cfg.num_envs)] * cfg.num_workers, **kwargs)
+    elif cfg.kind == "ray":
+        collector = ray_collector(env_factory(env, cfg.num_envs), num_collectors=cfg.num_workers, sync=cfg.sync,
+                                  ray_init_config=dict(cfg.ray_init), **kwargs)
+    else:
+        raise ValueError(f"Unknown collector kind {cfg.kind!r}: single, multi_sync, multi_async or ray.")
+    reset_envs(collector, seed + frames_done)
+    return collector
+
+
+def reset_envs(collector, seed: int) -> None:
+    """Reseeds and resets the collector's envs: how a run starts, and what every checkpoint does, so that a
+    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed).
+
+    TorchRL's RayCollector has neither: its remote envs keep running (Ray runs are not reproducible anyway).
+    The bounds stay valid: episodes closed early at a checkpoint only lose their bound, and a later
+    termination bounds the rows that follow with their own return."""
+    if hasattr(collector, "reset"):
+        collector.set_seed(seed)
+        collector.reset()
+
+
+def make_logger(cfg: LoggerConfig, run_dir: Path) -> Logger:
+    """TorchRL's logger of kind ``cfg.kind``, writing under ``run_dir``."""
+    kwargs = OmegaConf.to_container(cfg.kwargs, resolve=True)
+    if cfg.kind == "mlflow":
+        return _mlflow_logger(cfg, run_dir, kwargs.get("mlflow_kwargs", {}))
+    return get_logger(cfg.kind, logger_name=str(run_dir), experiment_name=cfg.experiment, **kwargs)
+
+
+def _mlflow_logger(cfg: LoggerConfig, run_dir: Path, mlflow_kwargs: dict) -> Logger:
+    """TorchRL's MLFlowLogger, tracking to ``logger.tracking_uri`` (a server or database), or by default to a
+    file store in the run directory, which MLflow 3 only opens when ``MLFLOW_ALLOW_FILE_STORE`` is set."""
+    from torchrl.record.loggers.mlflow import MLFlowLogger
+
+    uri = cfg.tracking_uri
+    if uri is None:
+        os.environ.setdefault("MLFLOW_ALLOW_FILE_STORE", "true")
+        uri = run_dir.resolve().as_uri()
+    return MLFlowLogger(exp_name=cfg.experiment, tracking_uri=uri, **mlflow_kwargs)

@@ -1,0 +1,233 @@
+"""The trainer's config schema: Hydra structured configs, one dataclass per config group entry.
+
+Every key and its default is declared here (and for methods in :mod:`torchrl_lb.trainer.methods`), so that
+Hydra refuses a misspelt key or a value of the wrong type when the config is composed; the YAML files under
+``configs/`` only name tasks (``env/``) and bundles of settings (``experiment/``). Ranges and combinations are
+checked next, by :func:`torchrl_lb.trainer.validation.check_config`.
+
+    python sota-implementations/train.py algo=dqn algo.lr=3e-4 method=lb_dr --cfg job   # the composed config
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Dict, List, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
+
+__all__ = [
+    "TrainConfig", "EnvConfig", "AlgoConfig", "DQNConfig", "DiscreteSACConfig", "DDPGConfig", "TD3Config",
+    "SACConfig", "CollectorConfig", "LoggerConfig", "BufferConfig", "CheckpointConfig", "EvalConfig",
+    "register_configs",
+]
+
+
+@dataclass
+class EnvConfig:
+    """A task: a gymnasium id, built through TorchRL's ``GymWrapper`` (``kind: gym``) or TorchRL's Atari
+    pipeline (``kind: atari``)."""
+
+    name: str = MISSING
+    kind: str = "gym"  # gym or atari
+    gym_module: Optional[str] = None  # imported first, to register the id (gymnasium_robotics)
+    # Extra gymnasium.make arguments (a Pioneer backend); add one with `+env.make_kwargs.<name>=<value>`.
+    make_kwargs: Dict[str, Any] = field(default_factory=dict)
+    max_episode_steps: Optional[int] = None  # null: the id's own time limit
+    reward_threshold: Optional[float] = None  # the return that counts as solved (the report's threshold)
+    # The smallest reward per step: bounds the tail of a truncated episode (lb_dr); null: unknown, no bound.
+    reward_floor: Optional[float] = None
+    goal_env: bool = False  # goal-conditioned (observation, achieved_goal, desired_goal)
+    episodic: bool = False  # a goal env terminates at success (EpisodicGoalWrapper)
+    info_keys: List[str] = field(default_factory=list)  # entries of gym's info dict to expose (is_success)
+    stochastic: bool = False  # declare the transitions random (lb_dr is then refused)
+    # The termination that ends the TD target, if not the env's own (Atari: end-of-life).
+    terminated_key: Optional[str] = None
+    frame_skip: int = 4  # Atari
+    clip_rewards: bool = False  # Atari: training rewards clipped to [-1, 1]
+    # Atari: null keeps the id's own (0 for *NoFrameskip-v4; ALE/*-v5 ids default to 0.25, which lb_dr refuses)
+    repeat_action_probability: Optional[float] = None
+
+
+@dataclass
+class AlgoConfig:
+    """What every algorithm has: discount, optimiser, networks, buffer and the replay ratio."""
+
+    name: str = MISSING
+    gamma: float = 0.99
+    lr: float = 1.0e-3
+    adam_eps: float = 1.0e-7
+    hidden: List[int] = field(default_factory=lambda: [64, 64])  # MLP widths
+    batch_size: int = 128
+    buffer_size: int = 100_000
+    frames_per_batch: int = 100  # collected between two rounds of updates
+    init_random_frames: int = 1000  # uniformly random actions first; no update before
+    updates_per_batch: int = 25
+    max_grad_norm: Optional[float] = None  # clip the gradient's global norm before each step (SB3's DQN: 10)
+    target_update_every: int = 1  # soft target update every this many gradient updates (HER's DDPG: 40)
+    # Normalise observation (and goal) with running statistics, clipped to +-obs_norm_clip (HER's DDPG).
+    obs_norm: bool = False
+    obs_norm_clip: float = 5.0
+    cnn_hidden: int = 512  # width of the Nature-DQN torso's last layer, on pixel envs
+
+
+@dataclass
+class DQNConfig(AlgoConfig):
+    """TorchRL's ``DQNLoss``, hard target copies and epsilon-greedy exploration."""
+
+    name: str = "dqn"
+    double_dqn: bool = True
+    loss_function: str = "l2"  # TD error loss: l2 (TorchRL's default), smooth_l1 (Huber, as SB3's DQN) or l1
+    target_update_interval: int = 250  # updates between hard target copies
+    eps_init: float = 1.0
+    eps_end: float = 0.05
+    eps_anneal_frames: int = 10_000
+
+
+@dataclass
+class DiscreteSACConfig(AlgoConfig):
+    """TorchRL's ``DiscreteSACLoss`` with two critics and soft target updates."""
+
+    name: str = "discrete_sac"
+    tau: float = 0.05
+    target_entropy_weight: float = 0.2
+    # e.g. 0.1: the target entropy of 0.9 on one action and 0.1 spread over the others (the paper's Atari SAC)
+    target_entropy_spread: Optional[float] = None
+
+
+@dataclass
+class DDPGConfig(AlgoConfig):
+    """TorchRL's ``DDPGLoss``: a deterministic tanh actor with annealed Gaussian action noise."""
+
+    name: str = "ddpg"
+    tau: float = 0.05
+    sigma_init: float = 0.5
+    sigma_end: float = 0.1
+    sigma_anneal_frames: int = 20_000
+    random_eps: float = 0.0  # share of uniformly random actions while collecting (HER's DDPG: 0.3)
+    action_l2: float = 0.0  # actor penalty weight on mean((a / a_max)^2) (HER's DDPG: 0.05)
+
+
+@dataclass
+class TD3Config(DDPGConfig):
+    """TorchRL's ``TD3Loss``: two critics and a min target (the paper: no target-policy noise by default)."""
+
+    name: str = "td3"
+    policy_noise: float = 0.0
+    noise_clip: float = 0.5
+
+
+@dataclass
+class SACConfig(AlgoConfig):
+    """TorchRL's ``SACLoss`` with a tanh-Gaussian actor and two critics."""
+
+    name: str = "sac"
+    tau: float = 0.05
+    alpha_init: float = 1.0
+    fixed_alpha: bool = False
+
+
+@dataclass
+class CollectorConfig:
+    """TorchRL's collectors: ``single`` (this process; ``num_envs > 1`` in a SerialEnv), ``multi_sync`` and
+    ``multi_async`` (``num_workers`` processes; async batches interleave and are not bit-reproducible), ``ray``
+    (remote collectors, trajectory ids made unique across workers; ``pip install -e ".[ray]"``)."""
+
+    kind: str = "single"
+    num_envs: int = 1
+    num_workers: int = 2  # multi_sync, multi_async and ray
+    sync: bool = False  # ray
+    ray_init: Dict[str, Any] = field(default_factory=dict)  # ray.init arguments (e.g. address)
+
+
+@dataclass
+class LoggerConfig:
+    """TorchRL's loggers: ``csv`` (one CSV per scalar under ``<run dir>/<experiment>/scalars/``), ``tensorboard``,
+    ``wandb`` (offline unless ``kwargs.wandb_kwargs.offline=false``) or ``mlflow`` (a file store in the run
+    directory unless ``tracking_uri`` names a server or database)."""
+
+    kind: str = "csv"
+    experiment: str = "logs"
+    tracking_uri: Optional[str] = None  # mlflow
+    kwargs: Dict[str, Any] = field(default_factory=dict)  # passed on to the logger (wandb_kwargs, mlflow_kwargs)
+
+
+@dataclass
+class BufferConfig:
+    storage: str = "tensor"  # tensor (in memory) or memmap (files under scratch_dir: Atari's 1M frames on disk)
+    scratch_dir: Optional[str] = None  # memmap only; null: a temporary directory
+
+
+@dataclass
+class CheckpointConfig:
+    """TorchRL checkpoints (``torchrl.checkpoint``) under ``<run dir>/checkpoints/frames-<n>/``. Every checkpoint
+    also reseeds and resets the envs (cutting their episodes), so that a resumed run continues exactly like an
+    uninterrupted one."""
+
+    every_frames: int = 10_000  # 0 disables checkpoints
+    keep: int = 2  # how many of the latest are kept; may change on resume
+
+
+@dataclass
+class EvalConfig:
+    every_frames: int = 2000
+    episodes: int = 5
+    max_steps: int = 1000
+    policy: str = "deterministic"  # or epsilon: a share `epsilon` of the actions random (Atari's 5%)
+    epsilon: float = 0.05
+
+
+@dataclass
+class TrainConfig:
+    """One run: the task, the algorithm, the method, and how it is collected, stored, evaluated and logged."""
+
+    env: EnvConfig = MISSING
+    algo: AlgoConfig = MISSING
+    method: Any = MISSING  # a torchrl_lb.trainer.methods.Method
+    collector: CollectorConfig = field(default_factory=CollectorConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+    buffer: BufferConfig = field(default_factory=BufferConfig)
+    checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    seed: int = 0
+    total_frames: int = 20_000
+    progress_bar: bool = True
+    # torch's intra-op threads (null: torch's default, all cores). Use 1 when several runs share the machine
+    # (a parallel sweep): two 2-thread runs on 2 cores train about 10x slower than two 1-thread runs.
+    num_threads: Optional[int] = None
+    resume: Optional[str] = None  # resume the run in this directory from its latest checkpoint (same config)
+    # Where the run writes its logs, config and checkpoints: Hydra's output directory.
+    run_dir: str = "${hydra:runtime.output_dir}"
+
+
+ALGORITHM_CONFIGS = {config.name: config for config in
+                     (DQNConfig, DiscreteSACConfig, DDPGConfig, TD3Config, SACConfig)}
+LOGGERS = ("csv", "tensorboard", "wandb", "mlflow")
+COLLECTORS = ("single", "multi_sync", "multi_async", "ray")
+
+
+def register_configs() -> None:
+    """Stores the schema in Hydra's ConfigStore: ``base_config`` (the root), ``env/env_schema`` (which each task
+    file extends), one entry per algorithm, method, collector and logger."""
+    from torchrl_lb.trainer.methods import METHODS
+
+    store = ConfigStore.instance()
+    store.store(name="base_config", node=TrainConfig)
+    store.store(group="env", name="env_schema", node=EnvConfig)
+    for name, node in ALGORITHM_CONFIGS.items():
+        store.store(group="algo", name=name, node=node)
+    for name, node in METHODS.items():
+        store.store(group="method", name=name, node=node)
+    for kind in COLLECTORS:
+        ray_init = {"include_dashboard": False, "log_to_driver": False} if kind == "ray" else {}
+        store.store(group="collector", name=kind, node=CollectorConfig(kind=kind, ray_init=ray_init))
+    for kind in LOGGERS:
+        store.store(group="logger", name=kind, node=_logger_defaults(kind))
+
+
+def _logger_defaults(kind: str) -> LoggerConfig:
+    if kind == "wandb":
+        return LoggerConfig(kind=kind, experiment="torchrl-lb",
+                            kwargs={"wandb_kwargs": {"project": "torchrl-lb", "offline": True}})
+    if kind == "mlflow":
+        return LoggerConfig(kind=kind, experiment="torchrl-lb")
+    return LoggerConfig(kind=kind)

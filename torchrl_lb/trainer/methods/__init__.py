@@ -1,0 +1,36 @@
+"""The methods a run can use (``method=<name>``), one object each: what it stores, how it samples, what it
+changes in the loss.
+
+The paper's methods bound the target (``lb_dr``, ``lb_gd``, ``lb_dr_gd``, next to the baselines ``none`` and
+``her``); the related methods of its Appendix A.5 and Section 4.2 are baselines built from TorchRL's pieces
+where they exist (``nstep``, ``nstep_lb_dr``, ``td_lambda``, ``retrace``, ``opt_tight``, ``q_lb``).
+"""
+from torchrl_lb.trainer.methods.base import ExtraLoss, Method, end_episodes, make_storage, method_of
+from torchrl_lb.trainer.methods.bounds import (
+    GoalAndReturnBound,
+    GoalBound,
+    Hindsight,
+    NStep,
+    NStepReturnBound,
+    ReturnBound,
+)
+from torchrl_lb.trainer.methods.related import (
+    STEP_COUNT_KEY,
+    TRAJ_KEY,
+    OptimalityTightening,
+    Retrace,
+    TDLambda,
+    ValueLowerBound,
+    sequence_sampler,
+)
+
+__all__ = ["Method", "METHODS", "ExtraLoss", "method_of", "make_storage", "end_episodes", "sequence_sampler",
+           "TRAJ_KEY", "STEP_COUNT_KEY"]
+
+#: name -> the method's class (its fields are its config, registered as ``method/<name>``)
+METHODS: dict[str, type[Method]] = {
+    method.name: method for method in (
+        Method, ReturnBound, Hindsight, GoalBound, GoalAndReturnBound, NStep, NStepReturnBound, TDLambda, Retrace,
+        OptimalityTightening, ValueLowerBound,
+    )
+}

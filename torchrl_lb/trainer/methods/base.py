@@ -1,0 +1,140 @@
+"""What a method is to the trainer: an object that checks its settings, builds the replay buffer, changes the
+loss's target, adds loss terms, writes collected batches and closes episodes before an env reset.
+
+A method is a dataclass: its fields are its config (``method.alpha=0.5`` on the command line), registered in
+Hydra's ConfigStore under ``method/<name>``, and :func:`method_of` turns a composed config into the object.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDictBase
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.replay_buffers import Storage
+from torchrl.envs import RenameTransform
+from torchrl.objectives import LossModule
+
+from torchrl_lb import DiscountedReturnToGo
+from torchrl_lb._keys import STORED_ACTION_KEY
+from torchrl_lb.data import HindsightReplayBuffer
+from torchrl_lb.trainer.algorithms import Algorithm
+from torchrl_lb.trainer.config import BufferConfig, EnvConfig
+from torchrl_lb.trainer.determinism import env_stochasticity
+from torchrl_lb.transforms import ResettableMultiStep
+from torchrl_lb.transforms.frames import StoreNextFrameOnly
+
+__all__ = ["Method", "ExtraLoss", "method_of", "make_storage", "end_episodes"]
+
+#: An extra loss term of a batch (a scalar), added to the algorithm's losses.
+ExtraLoss = Callable[[TensorDictBase], torch.Tensor]
+
+
+@dataclass
+class Method:
+    """The baseline (``method=none``): transitions sampled uniformly, the loss's own TD(0) target.
+
+    Every other method subclasses it and overrides what it changes."""
+
+    name: str = "none"
+
+    #: the buffer keeps a copy of the stored action under STORED_ACTION_KEY, for a method that reads Q(s, a) or
+    #: pi(a | s) of it after the loss ran (DQNLoss replaces "action" by the greedy one in what its estimator sees)
+    stores_action = False
+
+    def check(self, cfg: DictConfig) -> None:
+        """Refuses, before anything is built, settings this method cannot work with (the composed config)."""
+
+    def replay_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
+        """The buffer: a plain one, with Atari's frame-saving storage transform, and the method's transforms."""
+        rb = self.make_buffer(storage, batch_size, gamma, env)
+        if env.kind == "atari":
+            rb.append_transform(StoreNextFrameOnly())  # each stacked observation stored once
+        if self.stores_action:  # copied at sample time
+            rb.append_transform(RenameTransform(["action"], [STORED_ACTION_KEY], create_copy=True))
+        self.add_transforms(rb, gamma, env)
+        return rb
+
+    def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
+        return TensorDictReplayBuffer(storage=storage, batch_size=batch_size)
+
+    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
+        """The method's own buffer transforms (after the frame and action ones)."""
+
+    def use_termination(self, loss: LossModule, terminated_key: str | None) -> None:
+        """Trains with ``env.terminated_key`` (Atari: end-of-life) as the termination of the TD target."""
+        if terminated_key:
+            loss.set_keys(done=terminated_key, terminated=terminated_key)
+
+    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        """Changes ``algo.loss``'s target as the method needs; returns the loss terms it adds, by name."""
+        self.use_termination(algo.loss, env.terminated_key)
+        return {}
+
+    def write(self, rb: TensorDictReplayBuffer, data: TensorDictBase) -> None:
+        """Stores a collected batch (``[envs, steps]``), flattened."""
+        rb.extend(data.reshape(-1))
+
+    def before_reset(self, rb: TensorDictReplayBuffer) -> None:
+        """What the buffer does before the collector's envs are reset (every checkpoint)."""
+        end_episodes(rb)
+
+
+def end_episodes(rb: TensorDictReplayBuffer) -> None:
+    """Held-back hindsight episodes are written, unfinished returns closed as truncated, and the rows a
+    MultiStepTransform holds back dropped (their n-step returns would run into the new episodes)."""
+    if isinstance(rb, HindsightReplayBuffer):
+        rb.end_episodes()
+    for transform in rb.transform:
+        if isinstance(transform, (DiscountedReturnToGo, ResettableMultiStep)):
+            transform.end_episodes()
+
+
+def check_return_bound(method: Method, cfg: DictConfig, alpha: float, allow_stochastic: bool) -> None:
+    """Empirical returns lower-bound the optimal value only in deterministic envs: refuses a return bound on a
+    stochastic one unless ``alpha < 1`` or ``allow_stochastic``."""
+    if alpha < 1.0 or allow_stochastic:
+        return
+    reason = env_stochasticity(cfg.env)
+    if reason:
+        raise ValueError(
+            f"method={method.name} bounds the target with the return actually experienced, which lower-bounds "
+            f"the value only in a deterministic env, but {reason}: a lucky return would over-estimate the value "
+            "(paper, Appendix A.6). Use a deterministic env (e.g. <Game>NoFrameskip-v4, "
+            "env.repeat_action_probability=0), method.alpha < 1, or method.allow_stochastic=true to accept the bias."
+        )
+
+
+def check_alpha(method: Method, alpha: float) -> None:
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"method.alpha must be in [0, 1], got {alpha}.")
+
+
+def attach_return_to_go(rb: TensorDictReplayBuffer, gamma: float, reward_floor: float | None, env: EnvConfig) -> None:
+    """Stores the discounted return-to-go with every row, computed on the rows as stored (after n-step ones)."""
+    terminated = env.terminated_key or "terminated"  # Atari: a life loss ends the return
+    DiscountedReturnToGo(gamma, reward_floor=reward_floor, terminated_key=("next", terminated)).attach(rb)
+
+
+def make_storage(buffer: BufferConfig, size: int) -> Storage:
+    """TorchRL's storage of ``buffer.storage``: in memory, or memory-mapped files under ``buffer.scratch_dir``."""
+    if buffer.storage == "tensor":
+        return LazyTensorStorage(size)
+    if buffer.storage == "memmap":
+        return LazyMemmapStorage(size, scratch_dir=buffer.scratch_dir)
+    raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {buffer.storage!r}.")
+
+
+def method_of(cfg: DictConfig) -> Method:
+    """The method object of a composed config (``cfg.method``, an entry of the ``method`` group)."""
+    from torchrl_lb.trainer.methods import METHODS
+
+    name = cfg.method.name
+    if name not in METHODS:
+        raise ValueError(f"Unknown method {name!r}; known: {sorted(METHODS)}.")
+    method = OmegaConf.to_object(cfg.method)
+    if not isinstance(method, METHODS[name]):  # composed without the schema: build it from the keys
+        method = METHODS[name](**method)
+    return method

@@ -1,0 +1,169 @@
+"""The paper's methods, and the n-step baselines: ``lb_dr`` bounds the target with the stored discounted return,
+``her`` relabels goals, ``lb_gd`` bounds relabelled rows by the goal distance, ``lb_dr_gd`` does both;
+``nstep`` stores n-step transitions (TorchRL's MultiStepTransform), ``nstep_lb_dr`` bounds their target."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+from omegaconf import DictConfig
+from tensordict import TensorDictBase
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.data.replay_buffers import Storage
+
+from torchrl_lb import lower_bound
+from torchrl_lb.data import HindsightReplayBuffer
+from torchrl_lb.trainer.algorithms import Algorithm
+from torchrl_lb.trainer.config import EnvConfig
+from torchrl_lb.trainer.envs import goal_reward_fn
+from torchrl_lb.trainer.methods.base import (
+    ExtraLoss,
+    Method,
+    attach_return_to_go,
+    check_alpha,
+    check_return_bound,
+)
+from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, multi_step_transforms
+
+__all__ = ["ReturnBound", "Hindsight", "GoalBound", "GoalAndReturnBound", "NStep", "NStepReturnBound"]
+
+_REWARD_FLOOR = "${oc.select:env.reward_floor,null}"  # the env's worst reward, if it declares one
+
+
+@dataclass
+class ReturnBound(Method):
+    """lb-DR: ``y <- (1 - alpha) y + alpha max(f, y)`` with ``f`` the stored discounted return-to-go."""
+
+    name: str = "lb_dr"
+    alpha: float = 1.0
+    reward_floor: Optional[float] = _REWARD_FLOOR  # bounds the tail of a truncated episode
+    allow_stochastic: bool = False  # accept the bias of a return bound on a stochastic env
+
+    def check(self, cfg: DictConfig) -> None:
+        check_alpha(self, self.alpha)
+        check_return_bound(self, cfg, self.alpha, self.allow_stochastic)
+
+    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
+        attach_return_to_go(rb, gamma, self.reward_floor, env)
+
+    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        self.use_termination(algo.loss, env.terminated_key)
+        lower_bound(algo.loss, rb, alpha=self.alpha)
+        return {}
+
+
+@dataclass
+class Hindsight(Method):
+    """HER: a share ``her_ratio`` of each batch gets a future achieved goal (no bound)."""
+
+    name: str = "her"
+    her_ratio: float = 0.8
+
+    def check(self, cfg: DictConfig) -> None:
+        if not cfg.env.goal_env:
+            raise ValueError(f"method={self.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
+
+    def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
+        return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=False, tight=False)
+
+    def relabelling_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig, *, goal_bound: bool,
+                           tight: bool) -> HindsightReplayBuffer:
+        return HindsightReplayBuffer(goal_reward_fn(env), gamma, her_ratio=self.her_ratio, goal_bound=goal_bound,
+                                     tight=tight, episodic=env.episodic, storage=storage, batch_size=batch_size)
+
+
+@dataclass
+class GoalBound(Hindsight):
+    """HER + the goal-distance bound on relabelled rows: ``f = -(1 - gamma^d) / (1 - gamma)``."""
+
+    name: str = "lb_gd"
+    alpha: float = 1.0
+    tight: bool = False  # true: the first step k <= d at which the stored trajectory already reaches the new goal
+
+    def check(self, cfg: DictConfig) -> None:
+        super().check(cfg)
+        if not cfg.env.episodic:
+            raise ValueError(f"method={self.name} needs an episodic goal env (env.episodic=true): the goal bound "
+                             "assumes the episode ends when the goal is reached.")
+        check_alpha(self, self.alpha)
+
+    def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
+        return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=True, tight=self.tight)
+
+    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        self.use_termination(algo.loss, env.terminated_key)
+        lower_bound(algo.loss, rb, alpha=self.alpha)
+        return {}
+
+
+@dataclass
+class GoalAndReturnBound(GoalBound):
+    """HER + both bounds: the return-to-go on rows that keep their goal, the goal-distance bound on relabelled
+    ones (the stored return belongs to the original goal)."""
+
+    name: str = "lb_dr_gd"
+    reward_floor: Optional[float] = None
+    allow_stochastic: bool = False
+
+    def check(self, cfg: DictConfig) -> None:
+        super().check(cfg)
+        check_return_bound(self, cfg, self.alpha, self.allow_stochastic)
+
+    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
+        attach_return_to_go(rb, gamma, self.reward_floor, env)
+
+
+@dataclass
+class NStep(Method):
+    """n-step transitions: ``y = sum_{k<n} gamma^k r_{t+k} + gamma^n Q'(s_{t+n})``, uncorrected off-policy (the
+    stored actions after ``t`` were the behaviour policy's; paper, Appendix A.5.1)."""
+
+    name: str = "nstep"
+    n_steps: int = 3
+
+    def check(self, cfg: DictConfig) -> None:
+        if cfg.collector.kind not in ("single", "multi_sync"):
+            raise ValueError(f"method={self.name} needs collector=single or multi_sync: MultiStepTransform joins "
+                             "each batch to the previous one env by env, which batches from alternating workers break.")
+        if cfg.env.kind == "atari":
+            raise ValueError(f"method={self.name} is not supported on Atari: n-step next observations are not the "
+                             "current stack shifted by one frame, which the frame-saving storage needs.")
+        if self.n_steps < 1:
+            raise ValueError(f"method.n_steps must be positive, got {self.n_steps}.")
+
+    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
+        # n-step rows, then flattened (a Compose inverts in reverse)
+        for transform in multi_step_transforms(self.n_steps, gamma, terminated_key=env.terminated_key or "terminated"):
+            rb.append_transform(transform)
+
+    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        self.use_termination(algo.loss, env.terminated_key)
+        algo.loss.set_keys(terminated=N_STEP_TERMINATED_KEY)  # is the n-step next observation terminal
+        return {}
+
+    def write(self, rb: TensorDictReplayBuffer, data: TensorDictBase) -> None:
+        rb.extend(data)  # MultiStepTransform needs the time dimension
+
+
+@dataclass
+class NStepReturnBound(NStep):
+    """n-step targets lower bounded by the stored discounted return (lb-DR on top of MultiStepTransform)."""
+
+    name: str = "nstep_lb_dr"
+    alpha: float = 1.0
+    reward_floor: Optional[float] = _REWARD_FLOOR
+    allow_stochastic: bool = False
+
+    def check(self, cfg: DictConfig) -> None:
+        check_alpha(self, self.alpha)
+        super().check(cfg)
+        check_return_bound(self, cfg, self.alpha, self.allow_stochastic)
+
+    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
+        super().add_transforms(rb, gamma, env)
+        attach_return_to_go(rb, gamma, self.reward_floor, env)  # on the n-step rows as stored
+
+    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        super().install(algo, rb, gamma, env)
+        lower_bound(algo.loss, rb, alpha=self.alpha)
+        return {}
