@@ -58,9 +58,10 @@ def main(cfg: DictConfig) -> dict[str, float]:
     # Checkpoints: TorchRL's torchrl.checkpoint, every file digested; a resumed run loads the latest.
     counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
                 "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
-    checkpoint = VerifiedCheckpoint(loss=algo.loss, exploration=algo.exploration_policy,
-                                    target_updater=algo.target_updater, optimizer=optimizer, buffer=rb,
-                                    counters=counters)  # the counters dict is restored in place
+    checkpoint = VerifiedCheckpoint(loss=algo.loss, exploration=algo.exploration_policy, optimizer=optimizer,
+                                    buffer=rb, counters=counters)  # the counters dict is restored in place
+    if algo.target_updater is not None:  # (CrossQ has no target networks)
+        checkpoint.register("target_updater", algo.target_updater)
     if algo.normalizer is not None:
         checkpoint.register("normalizer", algo.normalizer)
     rotation = checkpoint_rotation(run_dir, cfg.checkpoint.keep)
@@ -94,7 +95,7 @@ def main(cfg: DictConfig) -> dict[str, float]:
             torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), cfg.algo.max_grad_norm)
         optimizer.step()
         counters["updates"] += 1
-        if counters["updates"] % cfg.algo.target_update_every == 0:
+        if algo.target_updater is not None and counters["updates"] % cfg.algo.target_update_every == 0:
             algo.target_updater.step()
         if not report:
             return {}

@@ -278,6 +278,9 @@ def test_behaviour_log_prob_is_the_collecting_actors(algo, env_name):
 
 @pytest.mark.parametrize("overrides,match", [
     (("env=pendulum", "algo=td3", "method=retrace"), "log-probability"),
+    (("env=pendulum", "algo=redq", "method=retrace"), "random pair"),
+    (("env=pendulum", "algo=crossq", "method=opt_tight"), "no target networks"),
+    (("env=pendulum", "algo=crossq", "method=q_lb"), "reads the loss's critics"),
     (("method=nstep", "collector=multi_async"), "multi_sync"),
     (("method=td_lambda", "method.slice_len=500"), "slice_len"),
     (("method=opt_tight", "method.n_steps=0"), "n_steps"),

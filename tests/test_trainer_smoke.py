@@ -19,7 +19,9 @@ from torchrl_lb.transforms import N_STEP_TERMINATED_KEY
 
 
 ENV_OF = {"dqn": "mountaincar", "discrete_sac": "cartpole", "ddpg": "mountaincar_continuous",
-          "td3": "mountaincar_continuous", "sac": "mountaincar_continuous"}
+          "td3": "mountaincar_continuous", "sac": "mountaincar_continuous", "redq": "mountaincar_continuous",
+          "crossq": "mountaincar_continuous"}
+READS_CRITICS = ("retrace", "opt_tight", "q_lb")  # refused for redq and crossq (see test_related_methods)
 
 
 @pytest.mark.parametrize("method", ["none", "lb_dr"])
@@ -43,7 +45,8 @@ EXTRA_LOSS = {"opt_tight": "train/loss_tightening", "q_lb": "train/loss_value_lo
 
 
 @pytest.mark.parametrize("algo,method", [  # retrace is refused for ddpg/td3 (see test_related_methods)
-    (algo, method) for algo in sorted(ENV_OF) for method in RELATED if not (method == "retrace" and algo in ("ddpg", "td3"))
+    (algo, method) for algo in sorted(ENV_OF) for method in RELATED
+    if not (method == "retrace" and algo in ("ddpg", "td3")) and not (method in READS_CRITICS and algo in ("redq", "crossq"))
 ])
 def test_related_method_smoke_run(algo, method, tmp_path):
     env = "pendulum" if ENV_OF[algo] == "mountaincar_continuous" else ENV_OF[algo]

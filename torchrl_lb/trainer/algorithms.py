@@ -15,6 +15,7 @@ from torch import nn
 from torchrl.envs import EnvBase
 from torchrl.modules import (
     MLP,
+    BatchRenorm1d,
     AdditiveGaussianModule,
     EGreedyModule,
     OneHotCategorical,
@@ -25,11 +26,13 @@ from torchrl.modules import (
     ValueOperator,
 )
 from torchrl.objectives import (
+    CrossQLoss,
     DDPGLoss,
     DiscreteSACLoss,
     DQNLoss,
     HardUpdate,
     LossModule,
+    REDQLoss,
     SACLoss,
     SoftUpdate,
     TD3Loss,
@@ -38,7 +41,8 @@ from torchrl.objectives.utils import TargetNetUpdater
 
 from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.trainer.envs import is_discrete
-from torchrl_lb.trainer.config import AlgoConfig, DDPGConfig, DiscreteSACConfig, DQNConfig, SACConfig, TD3Config
+from torchrl_lb.trainer.config import (AlgoConfig, CrossQConfig, DDPGConfig, DiscreteSACConfig, DQNConfig, REDQConfig,
+                                      SACConfig, TD3Config)
 from torchrl_lb.trainer.networks import ConcatInputs, NatureCNN
 from torchrl_lb.trainer.normalization import RunningNorm
 
@@ -52,7 +56,7 @@ class Algorithm:
     loss: LossModule
     policy: TensorDictModule  # acts in evaluation (deterministic, or greedy)
     exploration_policy: TensorDictModule  # acts while collecting
-    target_updater: TargetNetUpdater
+    target_updater: TargetNetUpdater | None  # None: no target networks (CrossQ)
     anneal: Callable[[int], None]  # advances exploration schedules by a number of frames
     normalizer: RunningNorm | None = None  # observation statistics, updated from every collected batch
     action_spec: TensorSpec | None = None  # the env's
@@ -66,8 +70,14 @@ class Algorithm:
 
     @torch.no_grad()
     def q_value(self, batch: TensorDictBase) -> torch.Tensor:
-        """The learned Q(s, a) of the batch's actions (first critic), as the paper's learned-value plots use."""
-        return self.taken_values(batch)[0]
+        """The learned Q(s, a) of the batch's actions (first critic), as the paper's learned-value plots use.
+        Read in eval mode, so that a readout never moves normalisation statistics (CrossQ's critics)."""
+        training = self.loss.training
+        self.loss.eval()
+        try:
+            return self.taken_values(batch)[0]
+        finally:
+            self.loss.train(training)
 
     def taken_values(self, batch: TensorDictBase, *, target: bool = False) -> torch.Tensor:
         """``Q(s, a)`` of the batch's stored actions, ``[num_critics, N]``: of the online critics (differentiable,
@@ -230,23 +240,75 @@ def _td3(cfg: TD3Config, env: EnvBase) -> Algorithm:
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
-def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
-    inputs, act_dim = _Inputs(cfg, env), _action_dim(env)
+def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> ProbabilisticActor:
+    """SAC's actor: a tanh-squashed Gaussian over the action box."""
     module = TensorDictModule(
-        nn.Sequential(inputs.net(2 * act_dim, cfg), NormalParamExtractor()), inputs.keys, ["loc", "scale"]
+        nn.Sequential(inputs.net(2 * _action_dim(env), cfg), NormalParamExtractor()), inputs.keys, ["loc", "scale"]
     )
-    actor = ProbabilisticActor(
+    return ProbabilisticActor(
         module, in_keys=["loc", "scale"], spec=env.action_spec, distribution_class=TanhNormal,
         distribution_kwargs={"low": env.action_spec.space.low, "high": env.action_spec.space.high},
         return_log_prob=False,
     )
+
+
+def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor, inputs: _Inputs,
+                          target_updater: TargetNetUpdater | None) -> Algorithm:
+    loss.make_value_estimator(gamma=cfg.gamma)
+    return Algorithm(loss, actor, actor, target_updater, _no_anneal, normalizer=inputs.norm,
+                     action_spec=env.action_spec)
+
+
+def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
+    inputs = _Inputs(cfg, env)
+    actor = _tanh_normal_actor(inputs, cfg, env)
     loss = SACLoss(
-        actor, _critic(inputs, act_dim, cfg), action_spec=env.action_spec, num_qvalue_nets=2,
+        actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
         alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
     )
-    loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm,
-                     action_spec=env.action_spec)
+    return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
+
+
+def _redq(cfg: REDQConfig, env: EnvBase) -> Algorithm:
+    inputs = _Inputs(cfg, env)
+    actor = _tanh_normal_actor(inputs, cfg, env)
+    loss = REDQLoss(
+        actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec,
+        num_qvalue_nets=cfg.num_qvalue_nets, sub_sample_len=cfg.sub_sample_len, alpha_init=cfg.alpha_init,
+        fixed_alpha=cfg.fixed_alpha,
+    )
+    # REDQLoss registers its target-entropy buffer on first use: make it now, so that a fresh loss has the
+    # buffer a checkpoint holds (else resuming fails with an unexpected key).
+    loss.target_entropy
+    return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
+
+
+def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> ValueOperator:
+    """CrossQ's critic: Batch Renormalization on the (observation, action) input and after each hidden layer."""
+    if inputs.keys == ["pixels"]:
+        raise ValueError("algo=crossq is built for vector observations.")
+
+    def renorm(width: int) -> BatchRenorm1d:
+        return BatchRenorm1d(width, momentum=cfg.batch_renorm_momentum, warmup_steps=cfg.batch_renorm_warmup)
+
+    width = inputs.size + act_dim
+    layers: list[nn.Module] = [renorm(width)]
+    for hidden in cfg.hidden:
+        layers += [nn.Linear(width, hidden), nn.ReLU(), renorm(hidden)]
+        width = hidden
+    layers.append(nn.Linear(width, 1))
+    return ValueOperator(ConcatInputs(nn.Sequential(*layers), inputs.keys, inputs.norm),
+                         in_keys=[*inputs.keys, "action"])
+
+
+def _crossq(cfg: CrossQConfig, env: EnvBase) -> Algorithm:
+    inputs = _Inputs(cfg, env)
+    actor = _tanh_normal_actor(inputs, cfg, env)
+    loss = CrossQLoss(
+        actor, _renormalized_critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
+        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
+    )
+    return _stochastic_algorithm(cfg, env, loss, actor, inputs, None)  # CrossQ has no target networks
 
 
 def spread_entropy(num_actions: int, spread: float) -> float:
@@ -286,6 +348,8 @@ ALGORITHMS: dict[str, tuple[Callable[[AlgoConfig, EnvBase], Algorithm], bool]] =
     "ddpg": (_ddpg, False),
     "td3": (_td3, False),
     "sac": (_sac, False),
+    "redq": (_redq, False),
+    "crossq": (_crossq, False),
 }
 
 

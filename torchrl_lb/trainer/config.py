@@ -127,6 +127,26 @@ class SACConfig(AlgoConfig):
 
 
 @dataclass
+class REDQConfig(SACConfig):
+    """TorchRL's ``REDQLoss``: SAC with an ensemble of critics, each target the min over a random subset."""
+
+    name: str = "redq"
+    tau: float = 0.005
+    num_qvalue_nets: int = 10
+    sub_sample_len: int = 2  # critics in the target's min
+
+
+@dataclass
+class CrossQConfig(SACConfig):
+    """TorchRL's ``CrossQLoss``: SAC without target networks, Batch Renormalization in the critics, which see
+    (s, a) and (s', a') in one batch."""
+
+    name: str = "crossq"
+    batch_renorm_momentum: float = 0.01
+    batch_renorm_warmup: int = 10_000  # updates before the renormalisation corrections are switched on
+
+
+@dataclass
 class CollectorConfig:
     """TorchRL's collectors: ``single`` (this process; ``num_envs > 1`` in a SerialEnv), ``multi_sync`` and
     ``multi_async`` (``num_workers`` processes; async batches interleave and are not bit-reproducible), ``ray``
@@ -200,7 +220,7 @@ class TrainConfig:
 
 
 ALGORITHM_CONFIGS = {config.name: config for config in
-                     (DQNConfig, DiscreteSACConfig, DDPGConfig, TD3Config, SACConfig)}
+                     (DQNConfig, DiscreteSACConfig, DDPGConfig, TD3Config, SACConfig, REDQConfig, CrossQConfig)}
 LOGGERS = ("csv", "tensorboard", "wandb", "mlflow")
 COLLECTORS = ("single", "multi_sync", "multi_async", "ray")
 

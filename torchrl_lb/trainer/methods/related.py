@@ -96,6 +96,18 @@ class TDLambda(Sequences):
 #: Algorithms whose target policy has a log-probability at the stored actions (Retrace's traces). DDPG's and
 #: TD3's deterministic continuous actors have density 0 there: their Retrace is the one-step target.
 RETRACE_ALGORITHMS = ("dqn", "sac", "discrete_sac")
+#: Algorithms whose critics the value penalties (opt_tight, q_lb) and Retrace's target Q'(s, a) read as the loss
+#: does. Not REDQ (its target is the min of a random pair of its 10 critics, not of all) nor CrossQ (no target
+#: networks, and an extra forward of its batch-renormalised critics would move their statistics).
+CRITIC_READING_ALGORITHMS = ("dqn", "discrete_sac", "ddpg", "td3", "sac")
+
+
+def check_reads_critics(method: str, algo: str) -> None:
+    """Refuses a method that reads the critics itself with an algorithm whose critics it would misread."""
+    if algo not in CRITIC_READING_ALGORITHMS:
+        raise ValueError(f"method={method} reads the loss's critics itself, which is wired for "
+                         f"{', '.join(CRITIC_READING_ALGORITHMS)}, not {algo}: REDQ's target is the min over a random "
+                         "pair of its critics and CrossQ has no target networks (and batch-renormalised critics).")
 
 
 @dataclass
@@ -110,6 +122,7 @@ class Retrace(Sequences):
 
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
+        check_reads_critics(self.name, cfg.algo.name)
         if cfg.algo.name not in RETRACE_ALGORITHMS:
             raise ValueError(f"method=retrace needs a target policy with a log-probability "
                              f"({', '.join(RETRACE_ALGORITHMS)}); {cfg.algo.name}'s deterministic actor has density 0 "
@@ -147,6 +160,7 @@ class OptimalityTightening(Sequences):
 
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
+        check_reads_critics(self.name, cfg.algo.name)
         if self.n_steps < 1:
             raise ValueError(f"method.n_steps must be positive, got {self.n_steps}.")
 
@@ -175,6 +189,7 @@ class ValueLowerBound(Method):
     stores_action = True
 
     def check(self, cfg: DictConfig) -> None:
+        check_reads_critics(self.name, cfg.algo.name)
         check_return_bound(self, cfg, 1.0, self.allow_stochastic)
 
     def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
