@@ -6,7 +6,7 @@ import math
 import pytest
 
 import torch
-from loss_factories import GAMMA, LOSS_FACTORIES, make_batch
+from loss_factories import BOUND_UNDER_NEXT, CRITIC_TERM, GAMMA, LOSS_FACTORIES, make_batch
 
 from torchrl_lb import LOWER_BOUND_KEY, LowerBoundedTDEstimator, lower_bound
 from torchrl_lb._keys import BOUND_KIND_KEY
@@ -14,8 +14,9 @@ from torchrl_lb._keys import BOUND_KIND_KEY
 BATCH = 16
 
 
-def build_pair(name: str, alpha: float = 1.0):
-    """Two identical losses: the stock one and the lower-bounded one."""
+def build_pair(name: str, alpha: float = 1.0, drop_bound: bool = False):
+    """Two identical losses: the stock one and the lower-bounded one. ``drop_bound`` points the bounded one's
+    estimator at a key no batch has, as if the loss dropped the bound: the checks must then fail."""
     torch.manual_seed(0)
     stock = LOSS_FACTORIES[name]()
     stock.make_value_estimator(gamma=GAMMA)
@@ -23,7 +24,15 @@ def build_pair(name: str, alpha: float = 1.0):
     bounded = LOSS_FACTORIES[name]()
     bounded.make_value_estimator(gamma=GAMMA)
     lower_bound(bounded, alpha=alpha)
+    if drop_bound:
+        bounded.value_estimator.set_keys(lower_bound="no_such_bound")
     return stock, bounded
+
+
+def read_key(name: str, key: str) -> tuple | str:
+    """Where the estimator of lower-bounded loss ``name`` reads ``key``: under "next" for the losses that keep
+    only "next" (and the actor's inputs and the action) of their batch before the target."""
+    return ("next", key) if name in BOUND_UNDER_NEXT else key
 
 
 def run(loss, batch, seed: int = 1):
@@ -64,8 +73,8 @@ def check_keys_and_gamma_kept(name: str) -> None:
     assert torch.equal(loss.value_estimator.gamma, stock.value_estimator.gamma)
     assert math.isclose(float(loss.value_estimator.gamma), GAMMA, rel_tol=1e-6)
     kept = dict(vars(loss.value_estimator.tensor_keys))
-    assert kept.pop("lower_bound") == LOWER_BOUND_KEY
-    assert kept.pop("lower_bound_kind") == BOUND_KIND_KEY
+    assert kept.pop("lower_bound") == read_key(name, LOWER_BOUND_KEY)
+    assert kept.pop("lower_bound_kind") == read_key(name, BOUND_KIND_KEY)
     assert kept == dict(vars(stock.value_estimator.tensor_keys))
 
 
@@ -87,9 +96,9 @@ def check_no_bound_is_stock(name: str) -> None:
             assert torch.equal(grads[key], ref_grads[key]), key
 
 
-def check_target_is_bounded(name: str, alpha: float) -> None:
+def check_target_is_bounded(name: str, alpha: float, drop_bound: bool = False) -> None:
     """On transitions where f > y the estimator's target is the alpha mix of y and max(f, y)."""
-    stock, bounded = build_pair(name, alpha=alpha)
+    stock, bounded = build_pair(name, alpha=alpha, drop_bound=drop_bound)
     batch = make_batch(name, BATCH, terminated=torch.arange(BATCH) % 4 == 0)
     stock_targets = capture_targets(stock)
     run(stock, batch)
@@ -108,10 +117,10 @@ def check_target_is_bounded(name: str, alpha: float) -> None:
     assert float(diag["frac_bounded"]) == (BATCH - 1) / BATCH
 
 
-def check_loss_regresses_to_bound(name: str, alpha: float) -> None:
+def check_loss_regresses_to_bound(name: str, alpha: float, drop_bound: bool = False) -> None:
     """On terminal transitions y = r: the bounded loss equals the stock loss whose reward is the bounded
     target, in value and in gradients (so the bound really is what the critic regresses to)."""
-    stock, bounded = build_pair(name, alpha=alpha)
+    stock, bounded = build_pair(name, alpha=alpha, drop_bound=drop_bound)
     batch = make_batch(name, BATCH, terminated=True)
     reward = batch["next", "reward"]
     bound = torch.where(torch.arange(BATCH).view(BATCH, 1) % 2 == 0, reward + 2.0, -math.inf)
@@ -127,7 +136,7 @@ def check_loss_regresses_to_bound(name: str, alpha: float) -> None:
     for key in ref_grads:
         torch.testing.assert_close(grads[key], ref_grads[key])
     plain_terms, _ = run(stock, batch)
-    critic_key = "loss" if "loss" in terms else ("loss_value" if "loss_value" in terms else "loss_qvalue")
+    critic_key = CRITIC_TERM.get(name, "loss_qvalue")
     assert not torch.equal(terms[critic_key], plain_terms[critic_key]), "the bound did not reach the loss"
     assert any(g.abs().sum() > 0 for g in grads.values())
 
@@ -150,3 +159,9 @@ class LossContract:
     @pytest.mark.parametrize("alpha", [1.0, 0.5])
     def test_loss_regresses_to_bounded_target(self, alpha):
         check_loss_regresses_to_bound(self.LOSS, alpha)
+
+    @pytest.mark.parametrize("check", [check_target_is_bounded, check_loss_regresses_to_bound])
+    def test_checks_fail_when_the_bound_is_dropped(self, check):
+        """The two checks above can fail: with the bound out of the estimator's reach they do."""
+        with pytest.warns(UserWarning, match="not bounded"), pytest.raises(AssertionError):
+            check(self.LOSS, 1.0, drop_bound=True)

@@ -141,3 +141,34 @@ def test_wider_bound_is_narrowed_toward_minus_infinity():
     assert got.dtype == torch.float32 and float(got) <= value
     assert float(got) == pytest.approx(value, rel=1e-6)
     assert torch.tensor(value, dtype=torch.float32).item() > value  # round-to-nearest would have risen
+
+
+def test_bound_without_trailing_dim_is_read_like_the_reward():
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    data = batch([1.0, 1.0], [False, False])
+    data.set(LOWER_BOUND_KEY, torch.tensor([5.0, -INF]))  # [N] against a [N, 1] reward
+    torch.testing.assert_close(estimate(est, data, [2.0, 2.0]), torch.tensor([5.0, 2.0]))
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (2, 1, 2), (2, 3, 1)])
+def test_bound_of_another_shape_raises_instead_of_broadcasting(shape):
+    """A bound must be one per target entry: [N, 2] against a [N, 1] target would broadcast (or, reshaped, mix
+    rows); it raises."""
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    data = batch([1.0, 1.0], [False, False])
+    data.set(LOWER_BOUND_KEY, torch.zeros(shape))
+    with pytest.raises(ValueError, match=r"has shape \(2, 1\) \(the reward's\)"):
+        estimate(est, data, [2.0, 2.0])
+
+
+def test_bound_against_a_vector_target_must_match_it():
+    """Targets with feature dims (one per atom, one per agent) take a bound of the same shape, never a column."""
+    est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
+    data = transitions([False, False], entries={LOWER_BOUND_KEY: torch.zeros(2, 1)})
+    data.set(("next", "reward"), torch.ones(2, 3))
+    data.set(("next", "terminated"), torch.zeros(2, 3, dtype=torch.bool))
+    data.set(("next", "done"), torch.zeros(2, 3, dtype=torch.bool))
+    with pytest.raises(ValueError, match="one bound per target entry"):
+        est.value_estimate(data, next_value=torch.ones(2, 3))
+    data.set(LOWER_BOUND_KEY, torch.full((2, 3), 4.0))
+    assert est.value_estimate(data, next_value=torch.ones(2, 3)).eq(4.0).all()

@@ -1,7 +1,7 @@
 """Where bounds are used: the lower-bounded TD target and its installation into TorchRL losses; and the related
 multi-step estimators the paper compares against (Retrace, optimality tightening)."""
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
-from torchrl_lb.objectives.install import SUPPORTED_LOSSES, install_estimator, lower_bound
+from torchrl_lb.objectives.install import SELECTING_LOSSES, SUPPORTED_LOSSES, install_estimator, lower_bound
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 
@@ -10,6 +10,7 @@ __all__ = [
     "LowerBoundedTDEstimator",
     "OptimalityTighteningEstimator",
     "RetraceEstimator",
+    "SELECTING_LOSSES",
     "SUPPORTED_LOSSES",
     "install_estimator",
     "lower_bound",

@@ -19,9 +19,14 @@ class LowerBoundedTDEstimator(TD0Estimator):
     The one-step target ``y = r + gamma * (1 - terminated) * V'`` (``gamma ** steps_to_next_obs`` on
     :class:`~torchrl.envs.MultiStepTransform` batches) becomes ``(1 - alpha) * y + alpha * max(f, y)``, with
     ``f`` read from the ``lower_bound`` key of the batch. A missing key (warned about once), or ``f = -inf``,
-    leaves ``y`` exactly unchanged. Every off-policy loss of TorchRL computes its target through
-    :meth:`value_estimate`, so installing this estimator (see :func:`torchrl_lb.lower_bound`) is all a loss
-    needs.
+    leaves ``y`` exactly unchanged. The TorchRL losses of :data:`torchrl_lb.objectives.SUPPORTED_LOSSES`
+    compute their target through :meth:`value_estimate`, so installing this estimator (see
+    :func:`torchrl_lb.lower_bound`, which also handles the losses that drop the bound's key first) is all a
+    loss needs.
+
+    The bound must have the target's shape (the reward's), up to one trailing singleton dim: one bound per
+    target entry. Any other shape raises rather than broadcasts (a per-agent bound against a team's mixed
+    value, one bound against a vector of quantile atoms).
 
     Each call records diagnostics in :attr:`diagnostics` (detached 0-dim tensors, no device sync):
     ``frac_bound_higher`` (share of the batch where ``f > y``: the paper's "fraction of experience with a
@@ -98,9 +103,11 @@ class LowerBoundedTDEstimator(TD0Estimator):
         if bound is None:
             if self.require_bound:
                 raise KeyError(
-                    f"LowerBoundedTDEstimator: the replay buffer writes bounds under {self.tensor_keys.lower_bound!r}, "
-                    "but the batch the loss got has none: a sample-time transform (ExcludeTransform, "
-                    "SelectTransform, ...) or the sampling code dropped it. Keep that key in the sampled batch."
+                    f"LowerBoundedTDEstimator: the replay buffer writes bounds, but the batch the target is computed "
+                    f"on has none under {self.tensor_keys.lower_bound!r}: a sample-time transform (ExcludeTransform, "
+                    "SelectTransform, ...) or the sampling code dropped it, or a sub-loss was called directly "
+                    "(lower_bound copies the bound under 'next' when a REDQ or IQL loss itself is called). Keep that "
+                    "key in the sampled batch."
                 )
             if not self._warned_missing:
                 self._warned_missing = True
@@ -111,7 +118,7 @@ class LowerBoundedTDEstimator(TD0Estimator):
                 )
             self.diagnostics = {}
             return target
-        bound = _as_lower_bound(bound, target.dtype).view_as(target)
+        bound = _as_lower_bound(_shaped_like(bound, target, self.tensor_keys.lower_bound), target.dtype)
         if not bool((bound < torch.inf).all()):  # NaN or +inf: the loss would be NaN, whatever alpha
             raise ValueError(
                 f"LowerBoundedTDEstimator: the batch carries NaN or +inf bounds under {self.tensor_keys.lower_bound!r} "
@@ -125,7 +132,7 @@ class LowerBoundedTDEstimator(TD0Estimator):
         kind = tensordict.get(self.tensor_keys.lower_bound_kind, None)
         if kind is not None:
             higher = bound.detach() > target.detach()
-            kind = kind.view_as(target)
+            kind = _shaped_like(kind, target, self.tensor_keys.lower_bound_kind)
             for code, name in BOUND_KIND_NAMES.items():
                 self.diagnostics[f"frac_{name}_bound_higher"] = (higher & (kind == code)).float().mean()
         return bounded_target
@@ -141,6 +148,22 @@ class LowerBoundedTDEstimator(TD0Estimator):
             "mean_target_before": before.mean(),
             "mean_target_after": after.mean(),
         }
+
+
+def _shaped_like(value: torch.Tensor, target: torch.Tensor, key: NestedKey) -> torch.Tensor:
+    """``value`` with ``target``'s shape, which it must have up to a trailing singleton dim: never broadcast."""
+    if value.shape == target.shape:
+        return value
+    if value.shape == target.shape[:-1] and target.shape[-1:] == (1,):
+        return value.unsqueeze(-1)
+    if value.shape[:-1] == target.shape and value.shape[-1:] == (1,):
+        return value.squeeze(-1)
+    raise ValueError(
+        f"LowerBoundedTDEstimator: {key!r} has shape {tuple(value.shape)}, but the target it bounds has shape "
+        f"{tuple(target.shape)} (the reward's): it must be shaped like the target, up to a trailing singleton "
+        "dim, one bound per target entry. A team's mixed value (QMixerLoss) takes one bound per transition, "
+        "shaped like the global reward, not one per agent."
+    )
 
 
 def _as_lower_bound(bound: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:

@@ -5,20 +5,55 @@ import math
 from dataclasses import asdict
 from typing import Any, Iterator
 
-from tensordict import NestedKey, unravel_key
+from tensordict import NestedKey, TensorDictBase, unravel_key
 from torchrl.data.replay_buffers import ReplayBuffer
-from torchrl.envs.transforms import Compose, Transform
-from torchrl.objectives import DDPGLoss, DiscreteSACLoss, DQNLoss, LossModule, SACLoss, TD3Loss
+from torchrl.envs.transforms import Compose, MultiStepTransform, Transform
+from torchrl.objectives import (
+    CQLLoss,
+    CrossQLoss,
+    DDPGLoss,
+    DiscreteCQLLoss,
+    DiscreteIQLLoss,
+    DiscreteSACLoss,
+    DQNLoss,
+    IQLLoss,
+    LossModule,
+    REDQLoss,
+    SACLoss,
+    TD3BCLoss,
+    TD3Loss,
+    TQCLoss,
+)
+from torchrl.objectives.multiagent import QMixerLoss
 from torchrl.objectives.value import TD0Estimator
 
-from torchrl_lb._keys import LOWER_BOUND_KEY
+from torchrl_lb._keys import BOUND_KIND_KEY, LOWER_BOUND_KEY
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
 from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
-__all__ = ["lower_bound", "install_estimator", "SUPPORTED_LOSSES"]
+__all__ = ["lower_bound", "install_estimator", "SUPPORTED_LOSSES", "SELECTING_LOSSES"]
 
-#: Losses whose critic target goes through ``value_estimator.value_estimate`` (checked on TorchRL 0.14).
-SUPPORTED_LOSSES = (DQNLoss, DDPGLoss, TD3Loss, SACLoss, DiscreteSACLoss)
+#: Losses whose critic target is the TD(0) target ``r + gamma * (1 - terminated) * V'`` computed by
+#: ``value_estimator.value_estimate`` (checked on TorchRL 0.14.1). Only these exact classes: a subclass may
+#: compute its target differently (:class:`~torchrl.objectives.TQCLoss` subclasses ``SACLoss``).
+SUPPORTED_LOSSES = (
+    DQNLoss, DDPGLoss, TD3Loss, SACLoss, DiscreteSACLoss, CrossQLoss, REDQLoss, TD3BCLoss, CQLLoss,
+    DiscreteCQLLoss, IQLLoss, DiscreteIQLLoss, QMixerLoss,
+)
+
+#: Supported losses that pass ``value_estimate`` only ``"next"``, the actor's inputs and the action of their
+#: batch (``tensordict.select("next", *actor_in_keys, action)``): a bound at the root never reaches their
+#: target, so it is read under ``"next"``, where :func:`lower_bound` copies it before each forward.
+SELECTING_LOSSES = (REDQLoss, IQLLoss, DiscreteIQLLoss)
+
+#: Losses that compute their target through ``value_estimate`` but whose target is not one TD(0) value.
+REFUSED_LOSSES = {
+    TQCLoss: (
+        "its target is a set of quantile atoms of a truncated return distribution, not an expected return: a "
+        "lower bound f of the expected return is not a lower bound of each quantile (under a stochastic policy "
+        "the lower quantiles sit below the mean), so max(f, z_i) would raise them and bias the mean upward"
+    ),
+}
 
 # TD0Estimator settings carried over from the estimator being replaced.
 _ESTIMATOR_SETTINGS = (
@@ -40,8 +75,25 @@ def lower_bound(
     ``make_value_estimator`` with an instance are handled here). Call it after any
     ``loss.make_value_estimator(gamma=...)``: that call replaces whatever estimator was installed.
 
+    The losses it accepts are those of :data:`SUPPORTED_LOSSES`, each of whose critic regresses onto
+    ``r + gamma * (1 - terminated) * V'``: ``DQNLoss``, ``DDPGLoss``, ``TD3Loss``, ``SACLoss``,
+    ``DiscreteSACLoss``, ``CrossQLoss``, ``REDQLoss``, ``TD3BCLoss``, ``CQLLoss`` (the conservative regulariser
+    is left as it is), ``DiscreteCQLLoss``, ``IQLLoss`` and ``DiscreteIQLLoss`` (the Q target ``r + gamma *
+    V_target(s')`` is bounded; the expectile value loss has no TD target and is left as it is) and the
+    multi-agent ``QMixerLoss`` (the team's mixed value: the bound is one per transition, shaped like the
+    global reward). Exact classes only: a subclass may compute its target differently. ``TQCLoss`` is refused:
+    a bound of the expected return is not a bound of each of its quantile atoms.
+
+    ``REDQLoss``, ``IQLLoss`` and ``DiscreteIQLLoss`` (:data:`SELECTING_LOSSES`) keep only ``"next"``, the
+    actor's inputs and the action of the batch before computing the target. For them the estimator reads the
+    bound under ``("next", bound_key)``, and a forward pre-hook registered on the loss copies it there from
+    ``bound_key`` on each call (``"next"`` is also where TorchRL keeps the reward); a bound key already under
+    ``"next"`` is read as it is. Call the loss itself: its sub-losses (``qvalue_loss``) skip the hook, and then
+    find no bound (a warning, or an error if ``bounds`` makes bounds). These losses also drop
+    ``steps_to_next_obs``, so a buffer with a ``MultiStepTransform`` is refused for them.
+
     Args:
-        loss: a ``DQNLoss``, ``DDPGLoss``, ``TD3Loss``, ``SACLoss`` or ``DiscreteSACLoss`` using TD(0) targets.
+        loss: one of :data:`SUPPORTED_LOSSES`, using TD(0) targets.
         bounds: the replay buffer (or its transform) that writes the bounds. Every transform in it that has a
             discount (``DiscountedReturnToGo``, ``MultiStepTransform``), and the buffer itself if it makes bounds
             (``HindsightReplayBuffer``), must use the loss's, and the bound key
@@ -62,12 +114,7 @@ def lower_bound(
         >>> type(lower_bound(loss).value_estimator).__name__
         'LowerBoundedTDEstimator'
     """
-    if type(loss) not in SUPPORTED_LOSSES:
-        names = ", ".join(cls.__name__ for cls in SUPPORTED_LOSSES)
-        raise TypeError(
-            f"lower_bound supports {names}; got {type(loss).__name__}, whose target is not known to go "
-            "through value_estimator.value_estimate."
-        )
+    _check_supported(loss)
     current = loss.value_estimator
     if type(current) not in (TD0Estimator, LowerBoundedTDEstimator):
         raise TypeError(
@@ -83,10 +130,71 @@ def lower_bound(
                 raise RuntimeError(transform.NOT_ATTACHED_ERR)
     _check_discounts(gamma, transforms)
     bound_key = _bound_key(bound_key, transforms)
+    kind_key = next((t.bound_kind_key for t in transforms if hasattr(t, "bound_kind_key")), BOUND_KIND_KEY)
     makes_bounds = any(hasattr(t, "bound_key") for t in transforms)
-    install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, require_bound=makes_bounds,
-                      keys={"lower_bound": bound_key})
+    sources = {"lower_bound": unravel_key(bound_key), "lower_bound_kind": unravel_key(kind_key)}
+    read = dict(sources)
+    if type(loss) in SELECTING_LOSSES:
+        if any(isinstance(t, MultiStepTransform) for t in transforms):
+            raise ValueError(
+                f"{type(loss).__name__} drops steps_to_next_obs with the rest of the batch before its target, so "
+                "on MultiStepTransform batches it discounts V' by gamma instead of gamma ** n: the bound would be "
+                "mixed into a wrong target. Use one-step transitions with this loss."
+            )
+        read = {name: _under_next(key) for name, key in sources.items()}
+    install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, require_bound=makes_bounds, keys=read)
+    moved = {sources[name]: read[name] for name in sources if read[name] != sources[name]}
+    if moved:
+        # A hook left by an earlier call is inert: it feeds only the estimator it was made for.
+        loss.register_forward_pre_hook(_BoundUnderNext(loss.value_estimator, moved), with_kwargs=True)
     return loss
+
+
+class _BoundUnderNext:
+    """Forward pre-hook of a :data:`SELECTING_LOSSES` loss: copies the bound (and its kind) of the batch under
+    ``"next"``, which the loss keeps, before the loss selects the keys of its target. In place, like the loss's
+    own writes (``td_error``), so that the batch stays the one the loss writes its priorities into."""
+
+    def __init__(self, estimator: LowerBoundedTDEstimator, keys: dict[NestedKey, NestedKey]) -> None:
+        self.estimator = estimator
+        self.keys = keys
+
+    def __call__(self, loss: LossModule, args: tuple, kwargs: dict) -> None:
+        if loss.value_estimator is not self.estimator:  # replaced since (make_value_estimator): inert
+            return None
+        data = args[0] if args else kwargs.get("tensordict")
+        if isinstance(data, TensorDictBase):
+            for source, dest in self.keys.items():
+                value = data.get(source, None)
+                if value is not None:
+                    data.set(dest, value)
+        return None
+
+
+def _under_next(key: NestedKey) -> NestedKey:
+    key = unravel_key(key)
+    if isinstance(key, tuple):
+        return key if key[0] == "next" else ("next", *key)
+    return ("next", key)
+
+
+def _check_supported(loss: LossModule) -> None:
+    cls = type(loss)
+    names = ", ".join(supported.__name__ for supported in SUPPORTED_LOSSES)
+    if cls in REFUSED_LOSSES:
+        raise TypeError(f"lower_bound does not apply to {cls.__name__}: {REFUSED_LOSSES[cls]}. It supports {names}.")
+    if cls in SUPPORTED_LOSSES:
+        return
+    parent = next((supported for supported in SUPPORTED_LOSSES if isinstance(loss, supported)), None)
+    if parent is not None:
+        raise TypeError(
+            f"lower_bound supports {names}, not their subclasses: {cls.__name__} subclasses {parent.__name__} "
+            "and may compute its target differently (TQCLoss subclasses SACLoss with a quantile target)."
+        )
+    raise TypeError(
+        f"lower_bound supports {names}; got {cls.__name__}, whose target is not known to be a TD(0) target "
+        "r + gamma * (1 - terminated) * V' computed by value_estimator.value_estimate."
+    )
 
 
 def install_estimator(loss: LossModule, estimator_class: type[TD0Estimator], *, keys: dict | None = None,
