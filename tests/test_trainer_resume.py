@@ -112,7 +112,7 @@ def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_p
     ("nstep_lb_dr", "dqn", "mountaincar", 500), ("retrace", "sac", "pendulum", 500), ("opt_tight", "dqn", "cartpole", 500),
     ("td_lambda", "sac", "pendulum", 100),  # checkpoint inside the first episode: its trajectory id must not come back
     ("nstep", "crossq", "pendulum", 500),  # no target networks, batch-renormalised critics (running statistics)
-    ("nstep", "redq", "pendulum", 500),
+    ("lb_dr", "redq", "pendulum", 500),
 ])
 def test_related_methods_resume_exactly(method, algo, env, every, tmp_path):
     """n-step rows held back by MultiStepTransform (dropped at each checkpoint's reset), sub-trajectory

@@ -21,7 +21,10 @@ from torchrl_lb.transforms import N_STEP_TERMINATED_KEY
 ENV_OF = {"dqn": "mountaincar", "discrete_sac": "cartpole", "ddpg": "mountaincar_continuous",
           "td3": "mountaincar_continuous", "sac": "mountaincar_continuous", "redq": "mountaincar_continuous",
           "crossq": "mountaincar_continuous"}
-READS_CRITICS = ("retrace", "opt_tight", "q_lb")  # refused for redq and crossq (see test_related_methods)
+# refused (see test_related_methods): with redq and crossq, methods that read the critics and td_lambda; with
+# redq, n-step rows (REDQLoss drops steps_to_next_obs)
+REFUSED = {"redq": ("retrace", "opt_tight", "q_lb", "td_lambda", "nstep", "nstep_lb_dr"),
+           "crossq": ("retrace", "opt_tight", "q_lb", "td_lambda")}
 
 
 @pytest.mark.parametrize("method", ["none", "lb_dr"])
@@ -46,7 +49,7 @@ EXTRA_LOSS = {"opt_tight": "train/loss_tightening", "q_lb": "train/loss_value_lo
 
 @pytest.mark.parametrize("algo,method", [  # retrace is refused for ddpg/td3 (see test_related_methods)
     (algo, method) for algo in sorted(ENV_OF) for method in RELATED
-    if not (method == "retrace" and algo in ("ddpg", "td3")) and not (method in READS_CRITICS and algo in ("redq", "crossq"))
+    if not (method == "retrace" and algo in ("ddpg", "td3")) and method not in REFUSED.get(algo, ())
 ])
 def test_related_method_smoke_run(algo, method, tmp_path):
     env = "pendulum" if ENV_OF[algo] == "mountaincar_continuous" else ENV_OF[algo]

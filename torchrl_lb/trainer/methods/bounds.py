@@ -130,6 +130,10 @@ class NStep(Method):
                              "current stack shifted by one frame, which the frame-saving storage needs.")
         if self.n_steps < 1:
             raise ValueError(f"method.n_steps must be positive, got {self.n_steps}.")
+        if cfg.algo.name == "redq":
+            raise ValueError(f"method={self.name} does not work with algo=redq: TorchRL's REDQLoss drops "
+                             "steps_to_next_obs before its target, so it would discount n-step rows by gamma instead "
+                             "of gamma ** n.")
 
     def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
         # n-step rows, then flattened (a Compose inverts in reverse)

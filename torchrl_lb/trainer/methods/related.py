@@ -81,6 +81,10 @@ class TDLambda(Sequences):
 
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
+        if cfg.algo.name in ("redq", "crossq"):
+            raise ValueError(f"method=td_lambda is checked with {', '.join(CRITIC_READING_ALGORITHMS)}, not "
+                             f"{cfg.algo.name}, whose loss computes its next values its own way (REDQ: a random pair "
+                             "of critics, on a selection of the batch; CrossQ: online critics, jointly with (s, a)).")
         if cfg.env.terminated_key:
             raise ValueError(f"method=td_lambda does not support env.terminated_key ({cfg.env.terminated_key}): "
                              "TorchRL's TD(lambda) carries the return on across a row that is terminated but not "
