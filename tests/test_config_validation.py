@@ -45,6 +45,7 @@ def test_defaults_pass(algo, env, method):
     ("num_threads=0", "num_threads"),
     ("collector.num_envs=0", "collector.num_envs"),
     ("algo.lr=nan", "algo.lr"),
+    ("algo.loss_function=huber", "algo.loss_function must be"),
 ])
 def test_out_of_range_knobs_are_refused(override, message):
     with pytest.raises(ValueError, match=message):

@@ -190,3 +190,14 @@ def test_each_method_installs_what_it_is(method):
         collector.shutdown()
         steps = rb[:]["steps_to_next_obs"]  # every stored row: some end within n steps of a termination
         assert int(steps.max()) == cfg.method.n_steps and bool((steps < cfg.method.n_steps).any())
+
+
+@pytest.mark.parametrize("algo,default", [("dqn", "l2"), ("ddpg", "l2"), ("td3", "smooth_l1"), ("sac", "smooth_l1"),
+                                          ("redq", "smooth_l1"), ("crossq", "smooth_l1"),
+                                          ("discrete_sac", "smooth_l1")])
+def test_critic_loss_function_reaches_the_torchrl_loss(algo, default):
+    """algo.loss_function defaults to each TorchRL loss's own, and an override reaches the loss (the paper's is l2)."""
+    env = env_factory(config(f"env={ENV_OF[algo]}").env)()
+    assert build_algorithm(config(f"algo={algo}").algo, env).loss.loss_function == default
+    other = "l1" if default != "l1" else "l2"
+    assert build_algorithm(config(f"algo={algo}", f"algo.loss_function={other}").algo, env).loss.loss_function == other

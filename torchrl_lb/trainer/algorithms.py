@@ -226,7 +226,8 @@ class ActionPenalty:
 def _ddpg(cfg: DDPGConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor = _deterministic_actor(inputs, cfg, env)
-    loss = DDPGLoss(actor, _critic(inputs, _action_dim(env), cfg), delay_actor=True, delay_value=True)
+    loss = DDPGLoss(actor, _critic(inputs, _action_dim(env), cfg), delay_actor=True, delay_value=True,
+                    loss_function=cfg.loss_function)
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
@@ -235,7 +236,7 @@ def _td3(cfg: TD3Config, env: EnvBase) -> Algorithm:
     actor = _deterministic_actor(inputs, cfg, env)
     loss = TD3Loss(
         actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
-        policy_noise=cfg.policy_noise, noise_clip=cfg.noise_clip,
+        policy_noise=cfg.policy_noise, noise_clip=cfg.noise_clip, loss_function=cfg.loss_function,
     )
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
@@ -264,7 +265,7 @@ def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
     actor = _tanh_normal_actor(inputs, cfg, env)
     loss = SACLoss(
         actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
-        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
+        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha, loss_function=cfg.loss_function,
     )
     return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
 
@@ -275,7 +276,7 @@ def _redq(cfg: REDQConfig, env: EnvBase) -> Algorithm:
     loss = REDQLoss(
         actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec,
         num_qvalue_nets=cfg.num_qvalue_nets, sub_sample_len=cfg.sub_sample_len, alpha_init=cfg.alpha_init,
-        fixed_alpha=cfg.fixed_alpha,
+        fixed_alpha=cfg.fixed_alpha, loss_function=cfg.loss_function,
     )
     # REDQLoss registers its target-entropy buffer on first use: make it now, so that a fresh loss has the
     # buffer a checkpoint holds (else resuming fails with an unexpected key).
@@ -306,7 +307,7 @@ def _crossq(cfg: CrossQConfig, env: EnvBase) -> Algorithm:
     actor = _tanh_normal_actor(inputs, cfg, env)
     loss = CrossQLoss(
         actor, _renormalized_critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
-        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha,
+        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha, loss_function=cfg.loss_function,
     )
     return _stochastic_algorithm(cfg, env, loss, actor, inputs, None)  # CrossQ has no target networks
 
@@ -335,6 +336,7 @@ def _discrete_sac(cfg: DiscreteSACConfig, env: EnvBase) -> Algorithm:
     loss = DiscreteSACLoss(
         actor, critic, action_space=env.action_spec, num_actions=num_actions, num_qvalue_nets=2,
         target_entropy_weight=cfg.target_entropy_weight, target_entropy=_target_entropy(cfg, num_actions),
+        loss_function=cfg.loss_function,
     )
     loss.make_value_estimator(gamma=cfg.gamma)
     return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm,

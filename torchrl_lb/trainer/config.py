@@ -62,6 +62,9 @@ class AlgoConfig:
     frames_per_batch: int = 100  # collected between two rounds of updates
     init_random_frames: int = 1000  # uniformly random actions first; no update before
     updates_per_batch: int = 25
+    # The critic's TD error loss: l2, smooth_l1 (Huber) or l1. Each algorithm's default is its TorchRL loss's
+    # (l2 for DQN and DDPG, smooth_l1 for TD3 and the SAC family); the paper's is l2 (Eq. 3).
+    loss_function: str = "l2"
     max_grad_norm: Optional[float] = None  # clip the gradient's global norm before each step (SB3's DQN: 10)
     target_update_every: int = 1  # soft target update every this many gradient updates (HER's DDPG: 40)
     # Normalise observation (and goal) with running statistics, clipped to +-obs_norm_clip (HER's DDPG).
@@ -76,7 +79,6 @@ class DQNConfig(AlgoConfig):
 
     name: str = "dqn"
     double_dqn: bool = True
-    loss_function: str = "l2"  # TD error loss: l2 (TorchRL's default), smooth_l1 (Huber, as SB3's DQN) or l1
     target_update_interval: int = 250  # updates between hard target copies
     eps_init: float = 1.0
     eps_end: float = 0.05
@@ -88,6 +90,7 @@ class DiscreteSACConfig(AlgoConfig):
     """TorchRL's ``DiscreteSACLoss`` with two critics and soft target updates."""
 
     name: str = "discrete_sac"
+    loss_function: str = "smooth_l1"
     tau: float = 0.05
     target_entropy_weight: float = 0.2
     # e.g. 0.1: the target entropy of 0.9 on one action and 0.1 spread over the others (the paper's Atari SAC)
@@ -112,6 +115,7 @@ class TD3Config(DDPGConfig):
     """TorchRL's ``TD3Loss``: two critics and a min target (the paper: no target-policy noise by default)."""
 
     name: str = "td3"
+    loss_function: str = "smooth_l1"
     policy_noise: float = 0.0
     noise_clip: float = 0.5
 
@@ -121,6 +125,7 @@ class SACConfig(AlgoConfig):
     """TorchRL's ``SACLoss`` with a tanh-Gaussian actor and two critics."""
 
     name: str = "sac"
+    loss_function: str = "smooth_l1"
     tau: float = 0.05
     alpha_init: float = 1.0
     fixed_alpha: bool = False

@@ -130,6 +130,8 @@ def _check_ranges(cfg: DictConfig) -> None:
 
 def _check_combinations(cfg: DictConfig) -> None:
     algo = cfg.algo
+    if algo.loss_function not in ("l2", "smooth_l1", "l1"):
+        raise ValueError(f"algo.loss_function must be 'l2', 'smooth_l1' or 'l1', got {algo.loss_function!r}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
     if cfg.total_frames < algo.frames_per_batch:
