@@ -56,7 +56,8 @@ def update(algo, optimizer, batch, extra) -> None:
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     optimizer.step()
-    algo.target_updater.step()
+    if algo.target_updater is not None:  # (CrossQ has no target networks)
+        algo.target_updater.step()
 
 
 def time_updates(setup, updates: int) -> float:

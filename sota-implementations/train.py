@@ -4,7 +4,7 @@
     python sota-implementations/train.py -m method=none,lb_dr seed=0,1,2
     python sota-implementations/train.py experiment=mountaincar_dqn --cfg job    # every setting, with defaults
 
-One loop serves every algorithm (``algo=``: TorchRL's DQN, discrete SAC, DDPG, TD3 and SAC losses, built in
+One loop serves every algorithm (``algo=``: TorchRL's DQN, discrete SAC, DDPG, TD3, SAC, REDQ and CrossQ losses, built in
 ``torchrl_lb.trainer.algorithms``) and every method (``method=``: ``none`` is the baseline; ``lb_dr`` stores the
 discounted return-to-go with each transition and bounds the loss's TD target by it; see
 ``torchrl_lb.trainer.methods``). Its config schema is ``torchrl_lb.trainer.config``.

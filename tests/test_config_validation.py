@@ -53,6 +53,16 @@ def test_out_of_range_knobs_are_refused(override, message):
 
 
 @pytest.mark.parametrize("overrides,message", [
+    (["algo=redq", "env=pendulum", "algo.sub_sample_len=10"], "must be below algo.num_qvalue_nets"),
+    (["algo=redq", "env=pendulum", "algo.num_qvalue_nets=1"], "algo.num_qvalue_nets"),
+    (["algo=crossq", "env=pendulum", "algo.batch_renorm_momentum=0"], "algo.batch_renorm_momentum"),
+])
+def test_ensemble_and_renormalisation_knobs_are_refused(overrides, message):
+    with pytest.raises(ValueError, match=message):
+        check_config(config(*overrides))
+
+
+@pytest.mark.parametrize("overrides,message", [
     (["algo.frames_per_batch=2.5"], "frames_per_batch"),  # a float where an integer belongs
     (["algo.buffer_size=true"], "buffer_size"),  # a bool where an integer belongs
     (["algo.lr=fast"], "lr"),

@@ -25,7 +25,8 @@ def test_a_team_bound_without_trailing_dim_is_read():
     _, bounded = build_pair("qmixer")
     batch = make_batch("qmixer", BATCH, terminated=True)
     column = batch.clone()
-    column.set(LOWER_BOUND_KEY, torch.full((BATCH, 1), 50.0))
+    distinct = 50.0 + torch.arange(BATCH, dtype=torch.float32)  # a [B] vs [B, 1] broadcast would mix rows
+    column.set(LOWER_BOUND_KEY, distinct.view(BATCH, 1))
     flat = batch.clone()
-    flat.set(LOWER_BOUND_KEY, torch.full((BATCH,), 50.0))
+    flat.set(LOWER_BOUND_KEY, distinct)
     assert torch.equal(run(bounded, column)[0]["loss"], run(bounded, flat)[0]["loss"])

@@ -1,7 +1,9 @@
 """lower_bound(loss, ...): what it accepts, what it refuses, the gamma check against the buffer, and the bound's
 way into the losses that select keys before their target."""
+import gc
 import math
 import warnings
+import weakref
 
 import pytest
 import torch
@@ -121,10 +123,12 @@ def test_sub_loss_called_directly_finds_no_bound(name):
     lower_bound(loss, rb)
     batch = make_batch(name, BATCH, terminated=False)
     batch.set(LOWER_BOUND_KEY, torch.zeros(BATCH, 1))
-    loss(batch.clone())
-    if name != "redq":  # REDQ has no sub-losses
-        with pytest.raises(KeyError, match="sub-loss was called directly"):
-            loss.qvalue_loss(batch.clone())
+    assert float(loss(batch.clone())["loss_qvalue"]) >= 0  # the whole loss: the hook copies the bound
+    assert float(loss.value_estimator.diagnostics["frac_bounded"]) == 1.0
+    if name == "redq":  # REDQ has no sub-losses
+        return
+    with pytest.raises(KeyError, match="sub-loss was called directly"):
+        loss.qvalue_loss(batch.clone())
 
 
 def test_bound_already_under_next_is_read_as_it_is():
@@ -144,16 +148,21 @@ def test_reinstalling_on_a_selecting_loss_leaves_one_live_copy():
     loss = make_redq()
     loss.make_value_estimator(gamma=GAMMA)
     lower_bound(loss, alpha=0.5)
+    first = weakref.ref(loss.value_estimator)
     lower_bound(loss, alpha=1.0)
+    gc.collect()
+    assert first() is None  # the first install's copy hook (which held its estimator) was removed, not left
     batch = make_batch("redq", BATCH, terminated=True)
     batch.set(LOWER_BOUND_KEY, batch["next", "reward"] + 1.0)
     seen = capture_targets(loss)
     run(loss, batch)
     torch.testing.assert_close(seen[-1], batch["next", "reward"] + 1.0)
-    loss.make_value_estimator(gamma=GAMMA)  # stock TD(0) again: the bound is ignored
+    loss.make_value_estimator(gamma=GAMMA)  # stock TD(0) again: the bound is ignored, and not copied either
     seen = capture_targets(loss)
-    run(loss, batch)
+    mine = batch.clone()
+    loss(mine)
     torch.testing.assert_close(seen[-1], batch["next", "reward"])
+    assert ("next", LOWER_BOUND_KEY) not in mine.keys(True)
 
 
 @pytest.mark.parametrize("name", sorted(BOUND_UNDER_NEXT))

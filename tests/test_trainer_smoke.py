@@ -201,3 +201,18 @@ def test_critic_loss_function_reaches_the_torchrl_loss(algo, default):
     assert build_algorithm(config(f"algo={algo}").algo, env).loss.loss_function == default
     other = "l1" if default != "l1" else "l2"
     assert build_algorithm(config(f"algo={algo}", f"algo.loss_function={other}").algo, env).loss.loss_function == other
+
+
+def test_q_readout_leaves_crossq_batch_statistics_alone():
+    """The learned-Q readout runs CrossQ's batch-renormalised critics in eval mode: no statistics move."""
+    cfg = config("algo=crossq", "env=pendulum")
+    env = env_factory(cfg.env)()
+    algo = build_algorithm(cfg.algo, env)
+    batch = env.rollout(16, RandomPolicy(env.action_spec))
+    before = algo.loss.qvalue_network_params.clone()
+    stats = [key for key in before.keys(True, True) if "running" in "".join(key) or "num_batches" in "".join(key)]
+    assert stats, "CrossQ's critics should carry batch-renormalisation statistics"
+    algo.q_value(batch)
+    for key in stats:
+        assert torch.equal(algo.loss.qvalue_network_params.get(key), before.get(key)), key
+    assert algo.loss.qvalue_network.training  # and the critic is back in train mode for the loss

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import asdict
 from typing import Any, Iterator
 
@@ -79,7 +80,8 @@ def lower_bound(
     ``r + gamma * (1 - terminated) * V'``: ``DQNLoss``, ``DDPGLoss``, ``TD3Loss``, ``SACLoss``,
     ``DiscreteSACLoss``, ``CrossQLoss``, ``REDQLoss``, ``TD3BCLoss``, ``CQLLoss`` (the conservative regulariser
     is left as it is), ``DiscreteCQLLoss``, ``IQLLoss`` and ``DiscreteIQLLoss`` (the Q target ``r + gamma *
-    V_target(s')`` is bounded; the expectile value loss has no TD target and is left as it is) and the
+    V(s')`` is bounded, ``V`` the expectile value network, which IQL keeps without a target copy; the
+    expectile value loss has no TD target and is left as it is) and the
     multi-agent ``QMixerLoss`` (the team's mixed value: the bound is one per transition, shaped like the
     global reward). Exact classes only: a subclass may compute its target differently. ``TQCLoss`` is refused:
     a bound of the expected return is not a bound of each of its quantile atoms.
@@ -144,10 +146,16 @@ def lower_bound(
         read = {name: _under_next(key) for name, key in sources.items()}
     install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, require_bound=makes_bounds, keys=read)
     moved = {sources[name]: read[name] for name in sources if read[name] != sources[name]}
+    previous = _COPY_HOOKS.pop(loss, None)
+    if previous is not None:  # one copy hook per loss: a re-install replaces it
+        previous.remove()
     if moved:
-        # A hook left by an earlier call is inert: it feeds only the estimator it was made for.
-        loss.register_forward_pre_hook(_BoundUnderNext(loss.value_estimator, moved), with_kwargs=True)
+        _COPY_HOOKS[loss] = loss.register_forward_pre_hook(_BoundUnderNext(loss.value_estimator, moved))
     return loss
+
+
+# The copy hook of each selecting loss, to replace it on a second lower_bound (weak keys: it dies with the loss).
+_COPY_HOOKS: "weakref.WeakKeyDictionary[LossModule, Any]" = weakref.WeakKeyDictionary()
 
 
 class _BoundUnderNext:
@@ -159,10 +167,10 @@ class _BoundUnderNext:
         self.estimator = estimator
         self.keys = keys
 
-    def __call__(self, loss: LossModule, args: tuple, kwargs: dict) -> None:
+    def __call__(self, loss: LossModule, args: tuple) -> None:
         if loss.value_estimator is not self.estimator:  # replaced since (make_value_estimator): inert
             return None
-        data = args[0] if args else kwargs.get("tensordict")
+        data = args[0] if args else None  # TorchRL losses take the batch positionally
         if isinstance(data, TensorDictBase):
             for source, dest in self.keys.items():
                 value = data.get(source, None)

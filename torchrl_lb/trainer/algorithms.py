@@ -72,23 +72,26 @@ class Algorithm:
     def q_value(self, batch: TensorDictBase) -> torch.Tensor:
         """The learned Q(s, a) of the batch's actions (first critic), as the paper's learned-value plots use.
         Read in eval mode, so that a readout never moves normalisation statistics (CrossQ's critics)."""
-        training = self.loss.training
-        self.loss.eval()
+        network = self._critic_network()
+        training = network.training
+        network.eval()
         try:
             return self.taken_values(batch)[0]
         finally:
-            self.loss.train(training)
+            network.train(training)
+
+    def _critic_network(self) -> nn.Module:
+        loss = self.loss
+        return loss.qvalue_network if hasattr(loss, "qvalue_network_params") else loss.value_network
 
     def taken_values(self, batch: TensorDictBase, *, target: bool = False) -> torch.Tensor:
         """``Q(s, a)`` of the batch's stored actions, ``[num_critics, N]``: of the online critics (differentiable,
         for the value penalties of ``opt_tight`` and ``q_lb``) or of the target ones (``target=True``)."""
-        loss = self.loss
+        loss, network = self.loss, self._critic_network()
         if hasattr(loss, "qvalue_network_params"):
-            network = loss.qvalue_network
             params = loss.target_qvalue_network_params if target else loss.qvalue_network_params
             critics = [params[index] for index in range(params.batch_size[0])]
         else:
-            network = loss.value_network
             critics = [loss.target_value_network_params if target else loss.value_network_params]
         action = stored_action(batch)
         inputs = batch.select(*network.in_keys)
@@ -280,7 +283,7 @@ def _redq(cfg: REDQConfig, env: EnvBase) -> Algorithm:
     )
     # REDQLoss registers its target-entropy buffer on first use: make it now, so that a fresh loss has the
     # buffer a checkpoint holds (else resuming fails with an unexpected key).
-    loss.target_entropy
+    _ = loss.target_entropy
     return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
 
 

@@ -143,8 +143,8 @@ class REDQConfig(SACConfig):
 
 @dataclass
 class CrossQConfig(SACConfig):
-    """TorchRL's ``CrossQLoss``: SAC without target networks, Batch Renormalization in the critics, which see
-    (s, a) and (s', a') in one batch."""
+    """TorchRL's ``CrossQLoss``: SAC without target networks (so ``tau`` and ``target_update_every`` do nothing),
+    Batch Renormalization in the critics, which see (s, a) and (s', a') in one batch."""
 
     name: str = "crossq"
     batch_renorm_momentum: float = 0.01

@@ -97,6 +97,10 @@ RANGES: dict[str, Range] = {
     "algo.target_entropy_weight": Range(0.0, 1.0, low_open=True),
     "algo.target_entropy_spread": Range(0.0, 1.0, low_open=True, high_open=True, nullable=True),
     "method.alpha": _UNIT,
+    "algo.num_qvalue_nets": Range(2, integer=True),
+    "algo.sub_sample_len": _POSITIVE_INT,
+    "algo.batch_renorm_momentum": Range(0.0, 1.0, low_open=True),
+    "algo.batch_renorm_warmup": _COUNT,
     "method.her_ratio": _UNIT,
     "method.n_steps": _POSITIVE_INT,
     "method.slice_len": _POSITIVE_INT,
@@ -130,6 +134,9 @@ def _check_ranges(cfg: DictConfig) -> None:
 
 def _check_combinations(cfg: DictConfig) -> None:
     algo = cfg.algo
+    if algo.name == "redq" and algo.sub_sample_len >= algo.num_qvalue_nets:
+        raise ValueError(f"algo.sub_sample_len ({algo.sub_sample_len}) must be below algo.num_qvalue_nets "
+                         f"({algo.num_qvalue_nets}): REDQ's target is the min over a random subset of its critics.")
     if algo.loss_function not in ("l2", "smooth_l1", "l1"):
         raise ValueError(f"algo.loss_function must be 'l2', 'smooth_l1' or 'l1', got {algo.loss_function!r}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
