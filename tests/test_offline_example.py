@@ -1,15 +1,10 @@
 """Offline lb-DR: the return-to-go of a fixed dataset is computed once, as it is written, and bounds an offline
 loss's (discrete CQL's) TD target; examples/offline_cql.py runs on a tiny budget."""
 import math
-import os
-import re
-import subprocess
-import sys
-from pathlib import Path
 
 import torch
+from example_runs import FINAL_LINE, bound_summary, run_example
 from loss_checks import capture_targets
-from tensordict.nn import TensorDictModule
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import GymEnv, InitTracker, TransformedEnv
@@ -19,7 +14,6 @@ from torchrl.objectives import DiscreteCQLLoss
 
 from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo, LowerBoundedTDEstimator, lower_bound
 
-ROOT = Path(__file__).resolve().parents[1]
 GAMMA = 0.99
 
 
@@ -79,17 +73,9 @@ def test_dataset_bounds_are_written_once_and_bound_the_offline_target():
 
 
 def test_offline_example_runs_and_bounds_targets():
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "RL_WARNINGS": "False",
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.run([sys.executable, "examples/offline_cql.py", "--dataset-frames", "1000", "--updates", "50",
-                           "--seed", "0"], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    lines = proc.stdout.strip().splitlines()
-    bound = re.fullmatch(r"lower bound: (\w+), finite bounds (\d+)/(\d+) \(max ([-\d.inf]+)\), "
-                         r"targets raised ([\d.]+)%", lines[-2])
-    assert bound, proc.stdout
-    estimator, finite, stored, max_bound, raised = bound.groups()
-    assert estimator == "LowerBoundedTDEstimator" and int(stored) == 1000
-    assert 0 < int(finite) < 1000  # the episode cut by the end of the dataset has no bound
-    assert 1.0 <= float(max_bound) < 1.0 / (1.0 - GAMMA) and float(raised) > 0.0
-    assert re.fullmatch(r"final eval return: ([\d.]+)", lines[-1]), proc.stdout
+    lines = run_example("offline_cql.py", "--dataset-frames", "1000", "--updates", "50", "--seed", "0")
+    estimator, finite, stored, max_bound, raised = bound_summary(lines[-2])
+    assert estimator == "LowerBoundedTDEstimator" and stored == 1000
+    assert 0 < finite < 1000  # the episode cut by the end of the dataset has no bound
+    assert 1.0 <= max_bound < 1.0 / (1.0 - GAMMA) and raised > 0.0
+    assert FINAL_LINE.fullmatch(lines[-1]), lines
