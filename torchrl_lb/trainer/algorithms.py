@@ -256,6 +256,13 @@ def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> Probabi
     )
 
 
+def _sac_family_kwargs(cfg: SACConfig, env: EnvBase) -> dict:
+    """What SAC, REDQ and CrossQ's TorchRL losses are all built with: the action box, the entropy temperature
+    and the critic's loss."""
+    return {"action_spec": env.action_spec, "alpha_init": cfg.alpha_init, "fixed_alpha": cfg.fixed_alpha,
+            "loss_function": cfg.loss_function}
+
+
 def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor, inputs: _Inputs,
                           target_updater: TargetNetUpdater | None) -> Algorithm:
     loss.make_value_estimator(gamma=cfg.gamma)
@@ -266,21 +273,15 @@ def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor,
 def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor = _tanh_normal_actor(inputs, cfg, env)
-    loss = SACLoss(
-        actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
-        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha, loss_function=cfg.loss_function,
-    )
+    loss = SACLoss(actor, _critic(inputs, _action_dim(env), cfg), num_qvalue_nets=2, **_sac_family_kwargs(cfg, env))
     return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
 
 
 def _redq(cfg: REDQConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor = _tanh_normal_actor(inputs, cfg, env)
-    loss = REDQLoss(
-        actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec,
-        num_qvalue_nets=cfg.num_qvalue_nets, sub_sample_len=cfg.sub_sample_len, alpha_init=cfg.alpha_init,
-        fixed_alpha=cfg.fixed_alpha, loss_function=cfg.loss_function,
-    )
+    loss = REDQLoss(actor, _critic(inputs, _action_dim(env), cfg), num_qvalue_nets=cfg.num_qvalue_nets,
+                    sub_sample_len=cfg.sub_sample_len, **_sac_family_kwargs(cfg, env))
     # REDQLoss registers its target-entropy buffer on first use: make it now, so that a fresh loss has the
     # buffer a checkpoint holds (else resuming fails with an unexpected key).
     _ = loss.target_entropy
@@ -308,10 +309,8 @@ def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> Va
 def _crossq(cfg: CrossQConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor = _tanh_normal_actor(inputs, cfg, env)
-    loss = CrossQLoss(
-        actor, _renormalized_critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
-        alpha_init=cfg.alpha_init, fixed_alpha=cfg.fixed_alpha, loss_function=cfg.loss_function,
-    )
+    loss = CrossQLoss(actor, _renormalized_critic(inputs, _action_dim(env), cfg), num_qvalue_nets=2,
+                      **_sac_family_kwargs(cfg, env))
     return _stochastic_algorithm(cfg, env, loss, actor, inputs, None)  # CrossQ has no target networks
 
 
