@@ -1,5 +1,5 @@
-"""Stable-Baselines3's DQN with the RL Zoo's hyper-parameters (the version of rl-baselines3-zoo's hyperparams/dqn.yml
-its benchmark table was made with), evaluated as this project's trainer does: 10 deterministic episodes every
+"""Stable-Baselines3's DQN (and TD3 on MountainCarContinuous) with the RL Zoo's hyper-parameters (the version of
+rl-baselines3-zoo's hyperparams/dqn.yml and td3.yml its benchmark table was made with), evaluated as this project's trainer does: 10 deterministic episodes every
 ``every`` steps. The reference that ``experiment=cartpole_dqn`` / ``acrobot_dqn`` are checked against, on the same
 machine. SB3 is not a dependency of torchrl-lb:
 
@@ -17,8 +17,9 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import DQN
+from stable_baselines3 import DQN, TD3
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
 torch.set_num_threads(1)  # as this project's runs two at a time on 2 cores
 
@@ -33,6 +34,19 @@ ZOO = {
         learning_starts=1000, gamma=0.98, target_update_interval=600, train_freq=16, gradient_steps=8,
         exploration_fraction=0.2, exploration_final_eps=0.07, policy_kwargs=dict(net_arch=[256, 256]))),
 }
+#: TD3 on MountainCarContinuous: the zoo's entry sets only the budget and the noise; the rest is SB3's TD3 defaults
+#: (lr 1e-3, batch 256, [400, 300], one update per step, policy delay 2, target-policy noise 0.2).
+TD3_ZOO = {
+    "MountainCarContinuous-v0": dict(total=300_000, every=5000, kw=dict(
+        action_noise=OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=0.5 * np.ones(1)))),
+}
+
+
+def _model(env_id: str, seed: int):
+    if env_id in TD3_ZOO:
+        return TD3("MlpPolicy", env_id, seed=seed, verbose=0, **TD3_ZOO[env_id]["kw"])
+    return DQN("MlpPolicy", env_id, seed=seed, verbose=0, **ZOO[env_id]["kw"])
+
 
 class Eval(BaseCallback):
     """Mean return of 10 deterministic episodes every ``every`` steps, seeded like the trainer's evaluation."""
@@ -59,9 +73,9 @@ class Eval(BaseCallback):
 
 
 def main(env_id: str, seed: int) -> None:
-    spec = ZOO[env_id]
+    spec = TD3_ZOO.get(env_id) or ZOO[env_id]
     start = time.perf_counter()
-    model = DQN("MlpPolicy", env_id, seed=seed, verbose=0, **spec["kw"])
+    model = _model(env_id, seed)
     callback = Eval(env_id, spec["every"], seed)
     model.learn(spec["total"], callback=callback)
     print(json.dumps({"env": env_id, "seed": seed, "curve": callback.curve, "seconds": time.perf_counter() - start}))
@@ -69,7 +83,7 @@ def main(env_id: str, seed: int) -> None:
 
 def throughput(env_id: str, seed: int, steps: int) -> None:
     """Frames per second of training alone (no evaluation) over ``steps`` steps, with the zoo's settings."""
-    model = DQN("MlpPolicy", env_id, seed=seed, verbose=0, **ZOO[env_id]["kw"])
+    model = _model(env_id, seed)
     start = time.perf_counter()
     model.learn(steps)
     seconds = time.perf_counter() - start

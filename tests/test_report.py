@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from torchrl_lb.report import baseline_table, interval_table, load_runs, main, mean_curve, summary_table
+from torchrl_lb.report import baseline_table, export_runs, interval_table, load_runs, main, mean_curve, summary_table
 
 
 def _run(root: Path, method: str, seed: int, rows: list[tuple[int, float]]) -> None:
@@ -117,3 +117,33 @@ def test_interval_table_on_the_mean_over_evaluations(tmp_path):
     assert "| lb_dr | 2 | 10.00 +- 0.00 | 10.00 [10.00, 10.00] | 0.50 [0.50, 0.50] |" in final
     assert "| lb_dr | 2 | 9.00 +- 1.41 | 9.00 [" in area and "| 1.00 [1.00, 1.00] |" in area
     assert "| none | 2 | 5.50 +- 0.71 | 5.50 [" in area
+
+
+def test_exported_runs_rebuild_the_same_tables(tmp_path, capsys):
+    sweep, export = tmp_path / "sweep", tmp_path / "export"
+    for seed in (0, 1):
+        for method, shift in (("none", 0.0), ("lb_dr", 5.0)):
+            _task_run(sweep, "Acrobot-v1", method, seed, {
+                "eval/return": [(10, -200.0 + shift), (20, -100.0 + shift + seed)],
+                "eval/length": [(10, 200.0), (20, 100.0)],
+                "train/q_value": [(5, -1.0), (10, -2.0), (15, -3.0), (20, -4.0 - seed)],
+                "train/loss": [(5, 1.0), (10, 0.5)],
+                "lower_bound/frac_bound_higher": [(5, 0.0), (10, 0.1), (15, 0.2), (20, 0.3)],
+            })
+    main([str(sweep), "--threshold", "-150", "--export-runs", str(export)])
+    table = (sweep / "summary.md").read_text()
+    assert "runs exported: 4" in capsys.readouterr().out
+    run = export / "Acrobot-v1_lb_dr_seed1"
+    assert sorted(p.relative_to(run).as_posix() for p in run.rglob("*.csv")) == [
+        "logs/scalars/eval/length.csv", "logs/scalars/eval/return.csv", "logs/scalars/lower_bound/frac_bound_higher.csv",
+        "logs/scalars/train/q_value.csv"]  # train/loss is no diagnostic the report draws
+    # Whole eval curves; the diagnostics at the evaluation frames only.
+    assert (run / "logs/scalars/eval/return.csv").read_text() == "10,-195.0\n20,-94.0\n"
+    assert (run / "logs/scalars/train/q_value.csv").read_text() == "10,-2.0\n20,-5.0\n"
+    reread = {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_runs(export)}
+    assert reread == {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_runs(sweep)}
+    main([str(export), "--threshold", "-150"])
+    assert (export / "summary.md").read_text() == table
+    assert (export / "learned_value.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="would be read again"):  # below the sweep: counted twice next time
+        export_runs(sweep, sweep / "runs")

@@ -14,6 +14,11 @@ takes to reach the baseline's final performance as a ratio to the baseline's (``
 with notes on unequal seed counts and runs still in progress (and a plain statement instead when the baseline
 did not learn); and per task interval estimates of the final values and of the mean over all evaluations (IQM and
 probability of improvement over the baseline, with 95% stratified-bootstrap intervals; ``torchrl_lb.intervals``). Every std is ``ddof=1``.
+
+``--export-runs DIR`` also writes each run's evaluation curves, and its diagnostics at the evaluation frames, to
+``DIR/<run name>/`` in the same layout (a ``config.yaml`` of task, algorithm, method and seed, and
+``logs/scalars``): a few kB a run, small enough to commit, from which this tool rebuilds the same tables and
+figures without the runs (``torchrl-lb-report DIR``).
 """
 from __future__ import annotations
 
@@ -27,7 +32,7 @@ from torchrl_lb._extras import require
 
 from torchrl_lb.intervals import improvement_interval, interval, iqm, mean_std
 
-__all__ = ["Run", "load_runs", "aligned", "mean_curve", "summary_table", "baseline_table", "interval_table",
+__all__ = ["Run", "load_runs", "export_runs", "aligned", "mean_curve", "summary_table", "baseline_table", "interval_table",
            "plot_curves", "plot_panels", "main"]
 
 
@@ -62,6 +67,39 @@ def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
         task = omegaconf.OmegaConf.select(config, "env.name", default="task")
         runs.append(Run(config.method.name, int(config.seed), steps, values, task))
     return runs
+
+
+def export_runs(sweep_dir: Path, out: Path, metric: str = "eval/return") -> list[Path]:
+    """Copies each run below ``sweep_dir`` that has logged ``metric`` to ``out/<run name>``: its config's task,
+    algorithm, method and seed, every ``eval/`` scalar whole, and the diagnostics of ``DIAGNOSTIC_FIGURES`` at the
+    frames ``metric`` was logged at. ``load_runs(out)`` reads them back."""
+    omegaconf = require("omegaconf", "report")
+    if Path(out).resolve().is_relative_to(Path(sweep_dir).resolve()):
+        raise ValueError(f"export to {out}, below the sweep {sweep_dir}: its runs would be read again as new runs")
+    written = []
+    for config_path in sorted(Path(sweep_dir).rglob("config.yaml")):
+        run = config_path.parent
+        scalars = run / "logs" / "scalars"
+        if run.name == ".hydra" or not (scalars / f"{metric}.csv").exists():
+            continue
+        config = omegaconf.OmegaConf.load(config_path)
+        select = omegaconf.OmegaConf.select
+        dest = Path(out) / run.name
+        (dest / "logs" / "scalars").mkdir(parents=True, exist_ok=True)
+        kept = {"env": {"name": select(config, "env.name", default="task")},
+                "algo": {"name": select(config, "algo.name", default="unknown")},
+                "method": {"name": config.method.name}, "seed": int(config.seed)}
+        omegaconf.OmegaConf.save(omegaconf.OmegaConf.create(kept), dest / "config.yaml")
+        eval_steps = set(_read_scalar(scalars / f"{metric}.csv")[0].tolist())
+        names = [p.relative_to(scalars).with_suffix("").as_posix() for p in sorted(scalars.glob("eval/*.csv"))]
+        for name in names + [m for m in DIAGNOSTIC_FIGURES.values() if (scalars / f"{m}.csv").exists()]:
+            steps, values = _read_scalar(scalars / f"{name}.csv")
+            keep = slice(None) if name.startswith("eval/") else np.isin(steps, list(eval_steps))
+            target = dest / "logs" / "scalars" / f"{name}.csv"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text("".join(f"{s},{v!r}\n" for s, v in zip(steps[keep].tolist(), values[keep].tolist())))
+        written.append(dest)
+    return written
 
 
 def aligned(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
@@ -272,6 +310,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threshold", type=float, default=None)
     parser.add_argument("--baseline", default=None, help="the method to compare with (default: her, else none)")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first sweep dir)")
+    parser.add_argument("--export-runs", type=Path, default=None,
+                        help="also copy each run's eval curves and diagnostics at the eval frames here, to commit")
     args = parser.parse_args(argv)
     runs = [run for sweep in args.sweep_dir for run in load_runs(sweep, args.metric)]
     if not runs:
@@ -294,6 +334,9 @@ def main(argv: list[str] | None = None) -> None:
     (out_dir / "summary.md").write_text(table + "\n")
     print(table)
     print(f"\nfigures: {', '.join(map(str, figures))}; table: {out_dir / 'summary.md'}")
+    if args.export_runs is not None:
+        exported = [path for sweep in args.sweep_dir for path in export_runs(sweep, args.export_runs, args.metric)]
+        print(f"runs exported: {len(exported)} to {args.export_runs}")
 
 
 if __name__ == "__main__":
