@@ -17,6 +17,7 @@ from torchrl.modules import (
     MLP,
     BatchRenorm1d,
     AdditiveGaussianModule,
+    OrnsteinUhlenbeckProcessModule,
     EGreedyModule,
     OneHotCategorical,
     ProbabilisticActor,
@@ -188,11 +189,20 @@ def _deterministic_actor(inputs: _Inputs, cfg: AlgoConfig, env: EnvBase) -> Tens
 
 
 def _exploration(cfg: DDPGConfig, env: EnvBase, actor: TensorDictModule):
-    """Gaussian action noise (annealed), then with probability ``random_eps`` a uniform random action (HER's
-    DDPG: 0.2 and 0.3)."""
-    noise = AdditiveGaussianModule(
-        env.action_spec, sigma_init=cfg.sigma_init, sigma_end=cfg.sigma_end, annealing_num_steps=cfg.sigma_anneal_frames
-    )
+    """Gaussian (or Ornstein-Uhlenbeck) action noise, annealed, then with probability ``random_eps`` a uniform
+    random action (HER's DDPG: Gaussian 0.2 and 0.3)."""
+    if cfg.noise == "ou":
+        # TorchRL scales a sigma-1 process by eps: the process of sigma eps, annealed like the Gaussian's std. It
+        # restarts from 0 where the env's InitTracker marks an episode start.
+        noise = OrnsteinUhlenbeckProcessModule(
+            env.action_spec, eps_init=cfg.sigma_init, eps_end=cfg.sigma_end, annealing_num_steps=cfg.sigma_anneal_frames,
+            theta=0.15, sigma=1.0, dt=0.01,
+        )
+    else:
+        noise = AdditiveGaussianModule(
+            env.action_spec, sigma_init=cfg.sigma_init, sigma_end=cfg.sigma_end,
+            annealing_num_steps=cfg.sigma_anneal_frames,
+        )
     modules = [actor, noise]
     if cfg.random_eps:
         modules.append(EGreedyModule(env.action_spec, eps_init=cfg.random_eps, eps_end=cfg.random_eps))

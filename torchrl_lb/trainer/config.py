@@ -103,6 +103,10 @@ class DDPGConfig(AlgoConfig):
 
     name: str = "ddpg"
     tau: float = 0.05
+    # Action noise: "gaussian" (independent each step; sigma is its std) or "ou" (TorchRL's Ornstein-Uhlenbeck
+    # process, theta 0.15, dt 0.01, reset at each episode start; sigma is the process's sigma, as in SB3's
+    # OrnsteinUhlenbeckActionNoise): correlated in time, it drives a car up a hill where independent noise cancels.
+    noise: str = "gaussian"
     sigma_init: float = 0.5
     sigma_end: float = 0.1
     sigma_anneal_frames: int = 20_000

@@ -139,6 +139,8 @@ def _check_combinations(cfg: DictConfig) -> None:
                          f"({algo.num_qvalue_nets}): REDQ's target is the min over a random subset of its critics.")
     if algo.loss_function not in ("l2", "smooth_l1", "l1"):
         raise ValueError(f"algo.loss_function must be 'l2', 'smooth_l1' or 'l1', got {algo.loss_function!r}.")
+    if algo.name in ("ddpg", "td3") and algo.noise not in ("gaussian", "ou"):
+        raise ValueError(f"algo.noise must be 'gaussian' or 'ou', got {algo.noise!r}.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
     if cfg.total_frames < algo.frames_per_batch:
