@@ -23,11 +23,12 @@ CONFIGS = json.loads((DATA / "composed_configs_f14a9e4.json").read_text())
 #: the DQN schema refuses. Two did nothing (tau, target_entropy_spread); target_update_every=20 made the DQN's
 #: hard target copies 20 times rarer than its target_update_interval says (every 40000 updates, not 2000).
 DROPPED = {"atari_dqn_paper": {"algo.tau": 0.05, "algo.target_entropy_spread": 0.1}}
-#: mountaincar_continuous_td3 became a parity bundle (issue 14): 50k frames, no checkpoint (it would cut
-#: episodes), 10 evaluation episodes.
+#: mountaincar_continuous_td3 became a parity bundle (issue 14): the RL Zoo's Ornstein-Uhlenbeck noise (sigma 0.5,
+#: a new key), 100k frames, no checkpoint (it would cut episodes), 10 evaluation episodes every 10k frames.
 CHANGED = {"atari_dqn_paper": {"algo.target_update_every": (20, 1)},
-           "mountaincar_continuous_td3": {"total_frames": (40000, 50000), "checkpoint.every_frames": (10000, 0),
-                                          "eval.episodes": (5, 10)}}
+           "mountaincar_continuous_td3": {"total_frames": (40000, 100000), "checkpoint.every_frames": (10000, 0),
+                                          "eval.episodes": (5, 10), "eval.every_frames": (5000, 10000),
+                                          "algo.sigma_init": (1.0, 0.5), "algo.sigma_end": (0.3, 0.5)}}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

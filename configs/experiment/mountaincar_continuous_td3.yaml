@@ -1,22 +1,23 @@
 # @package _global_
-# TD3 (DDPG + two critics, as in the paper) with wide exploration noise, under which the baseline solves
-# MountainCarContinuous-v0 well inside the RL Zoo's budget (its TD3: 93.5 +- 0.1 after 300k steps; here 50k
-# frames, a few CPU minutes). The RL Zoo gets its exploration from Ornstein-Uhlenbeck noise of std 0.5; here
-# Gaussian noise of std 1.0 annealed to 0.3 over 40k frames, after 5k uniformly random frames, does it.
+# TD3 (DDPG + two critics, as in the paper) on MountainCarContinuous-v0 with the RL Zoo's exploration:
+# Ornstein-Uhlenbeck action noise of sigma 0.5 (its TD3 reaches 93.5 +- 0.1 after 300k steps; this budget is 100k
+# frames). Independent Gaussian noise (even of std 1.0) leaves most seeds without a single success to learn from:
+# the car needs many pushes the same way in a row.
 # `train.py experiment=mountaincar_continuous_td3 method=none,lb_dr,nstep_lb_dr seed=0,1,2,3,4 -m`
 defaults:
   - override /env: mountaincar_continuous
   - override /algo: td3
 
-total_frames: 50000
+total_frames: 100000
 checkpoint:
   every_frames: 0  # a checkpoint resets the envs, cutting episodes: none in a parity run
 eval:
-  every_frames: 5000
+  every_frames: 10000
   episodes: 10
 
 algo:
   init_random_frames: 5000
-  sigma_init: 1.0
-  sigma_end: 0.3
+  noise: ou
+  sigma_init: 0.5
+  sigma_end: 0.5
   sigma_anneal_frames: 40000
