@@ -20,7 +20,7 @@ def test_experiment_bundles_compose():
     assert (cfg.env.name, cfg.algo.name, cfg.algo.lr, cfg.total_frames) == ("MountainCar-v0", "dqn", 4e-3, 120000)
     assert cfg.method.name == "lb_dr"
     cfg = config("experiment=mountaincar_continuous_td3")
-    assert (cfg.env.name, cfg.algo.name, cfg.algo.sigma_init) == ("MountainCarContinuous-v0", "td3", 1.0)
+    assert (cfg.env.name, cfg.algo.name, cfg.algo.noise, cfg.algo.sigma_init) == ("MountainCarContinuous-v0", "td3", "ou", 0.5)
 
 
 def test_typos_fail_with_hydra_errors():
