@@ -121,3 +121,12 @@ def test_related_methods_resume_exactly(method, algo, env, every, tmp_path):
            "algo.updates_per_batch=3", f"checkpoint.every_frames={every}", "checkpoint.keep=100",
            "eval.every_frames=500"]
     _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
+
+
+def test_ou_noise_resumes_exactly(tmp_path):
+    """TD3 with Ornstein-Uhlenbeck noise, annealed: the process restarts at the checkpoint's env reset in both
+    runs, and its annealed scale is restored."""
+    run = ["algo=td3", "env=pendulum", "method=lb_dr", "algo.noise=ou", "algo.sigma_anneal_frames=1000", *SMOKE[1:],
+           "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "checkpoint.keep=100",
+           "eval.every_frames=500"]
+    _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
