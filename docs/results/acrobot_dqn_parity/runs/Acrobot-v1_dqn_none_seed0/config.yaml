@@ -1,0 +1,7 @@
+env:
+  name: Acrobot-v1
+algo:
+  name: dqn
+method:
+  name: none
+seed: 0

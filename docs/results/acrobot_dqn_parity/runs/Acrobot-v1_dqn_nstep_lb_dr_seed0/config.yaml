@@ -1,0 +1,7 @@
+env:
+  name: Acrobot-v1
+algo:
+  name: dqn
+method:
+  name: nstep_lb_dr
+seed: 0
