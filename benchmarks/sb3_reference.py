@@ -1,5 +1,6 @@
 """Stable-Baselines3's DQN (and TD3 on MountainCarContinuous) with the RL Zoo's hyper-parameters (the version of
-rl-baselines3-zoo's hyperparams/dqn.yml and td3.yml its benchmark table was made with), evaluated as this project's trainer does: 10 deterministic episodes every
+rl-baselines3-zoo's hyperparams/dqn.yml and td3.yml its benchmark table was made with), evaluated as this
+project's trainer does: 10 deterministic episodes every
 ``every`` steps. The reference that ``experiment=cartpole_dqn`` / ``acrobot_dqn`` are checked against, on the same
 machine. SB3 is not a dependency of torchrl-lb:
 
@@ -24,28 +25,28 @@ from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 torch.set_num_threads(1)  # as this project's runs two at a time on 2 cores
 
 ZOO = {
-    "CartPole-v1": dict(total=50_000, every=2560, kw=dict(learning_rate=2.3e-3, batch_size=64, buffer_size=100_000,
-        learning_starts=1000, gamma=0.99, target_update_interval=10, train_freq=256, gradient_steps=128,
-        exploration_fraction=0.16, exploration_final_eps=0.04, policy_kwargs=dict(net_arch=[256, 256]))),
-    "Acrobot-v1": dict(total=100_000, every=5000, kw=dict(learning_rate=6.3e-4, batch_size=128, buffer_size=50_000,
-        learning_starts=0, gamma=0.99, target_update_interval=250, train_freq=4, gradient_steps=-1,
-        exploration_fraction=0.12, exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]))),
-    "MountainCar-v0": dict(total=120_000, every=8000, kw=dict(learning_rate=4e-3, batch_size=128, buffer_size=10_000,
-        learning_starts=1000, gamma=0.98, target_update_interval=600, train_freq=16, gradient_steps=8,
-        exploration_fraction=0.2, exploration_final_eps=0.07, policy_kwargs=dict(net_arch=[256, 256]))),
-}
-#: TD3 on MountainCarContinuous: the zoo's entry sets only the budget and the noise; the rest is SB3's TD3 defaults
-#: (lr 1e-3, batch 256, [400, 300], one update per step, policy delay 2, target-policy noise 0.2).
-TD3_ZOO = {
-    "MountainCarContinuous-v0": dict(total=300_000, every=5000, kw=dict(
+    "CartPole-v1": dict(algo=DQN, total=50_000, every=2560, kw=dict(
+        learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000, gamma=0.99,
+        target_update_interval=10, train_freq=256, gradient_steps=128, exploration_fraction=0.16,
+        exploration_final_eps=0.04, policy_kwargs=dict(net_arch=[256, 256]))),
+    "Acrobot-v1": dict(algo=DQN, total=100_000, every=5000, kw=dict(
+        learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0, gamma=0.99,
+        target_update_interval=250, train_freq=4, gradient_steps=-1, exploration_fraction=0.12,
+        exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]))),
+    "MountainCar-v0": dict(algo=DQN, total=120_000, every=8000, kw=dict(
+        learning_rate=4e-3, batch_size=128, buffer_size=10_000, learning_starts=1000, gamma=0.98,
+        target_update_interval=600, train_freq=16, gradient_steps=8, exploration_fraction=0.2,
+        exploration_final_eps=0.07, policy_kwargs=dict(net_arch=[256, 256]))),
+    # The zoo's TD3 entry sets only the budget and the noise; the rest is SB3's TD3 defaults (lr 1e-3, batch 256,
+    # [400, 300], one update per step, policy delay 2, target-policy noise 0.2).
+    "MountainCarContinuous-v0": dict(algo=TD3, total=300_000, every=5000, kw=dict(
         action_noise=OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=0.5 * np.ones(1)))),
 }
 
 
 def _model(env_id: str, seed: int):
-    if env_id in TD3_ZOO:
-        return TD3("MlpPolicy", env_id, seed=seed, verbose=0, **TD3_ZOO[env_id]["kw"])
-    return DQN("MlpPolicy", env_id, seed=seed, verbose=0, **ZOO[env_id]["kw"])
+    spec = ZOO[env_id]
+    return spec["algo"]("MlpPolicy", env_id, seed=seed, verbose=0, **spec["kw"])
 
 
 class Eval(BaseCallback):
@@ -73,7 +74,7 @@ class Eval(BaseCallback):
 
 
 def main(env_id: str, seed: int) -> None:
-    spec = TD3_ZOO.get(env_id) or ZOO[env_id]
+    spec = ZOO[env_id]
     start = time.perf_counter()
     model = _model(env_id, seed)
     callback = Eval(env_id, spec["every"], seed)

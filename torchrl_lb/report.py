@@ -32,8 +32,8 @@ from torchrl_lb._extras import require
 
 from torchrl_lb.intervals import improvement_interval, interval, iqm, mean_std
 
-__all__ = ["Run", "load_runs", "export_runs", "aligned", "mean_curve", "summary_table", "baseline_table", "interval_table",
-           "plot_curves", "plot_panels", "main"]
+__all__ = ["Run", "load_runs", "export_runs", "aligned", "mean_curve", "summary_table", "baseline_table",
+           "interval_table", "plot_curves", "plot_panels", "main"]
 
 
 @dataclass
@@ -54,16 +54,20 @@ def _read_scalar(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return steps, np.array([rows[s] for s in steps])
 
 
+def _run_dirs(sweep_dir: Path, metric: str) -> list[Path]:
+    """The run directories below ``sweep_dir`` (a ``config.yaml`` beside ``logs/``, not Hydra's own copy) that
+    have logged ``metric``."""
+    return [path.parent for path in sorted(Path(sweep_dir).rglob("config.yaml"))
+            if path.parent.name != ".hydra" and (path.parent / "logs" / "scalars" / f"{metric}.csv").exists()]
+
+
 def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
     """Every run below ``sweep_dir`` that has logged ``metric``."""
     omegaconf = require("omegaconf", "report")
     runs = []
-    for config_path in sorted(Path(sweep_dir).rglob("config.yaml")):
-        scalar = config_path.parent / "logs" / "scalars" / f"{metric}.csv"
-        if config_path.parent.name == ".hydra" or not scalar.exists():
-            continue
-        config = omegaconf.OmegaConf.load(config_path)
-        steps, values = _read_scalar(scalar)
+    for run_dir in _run_dirs(sweep_dir, metric):
+        config = omegaconf.OmegaConf.load(run_dir / "config.yaml")
+        steps, values = _read_scalar(run_dir / "logs" / "scalars" / f"{metric}.csv")
         task = omegaconf.OmegaConf.select(config, "env.name", default="task")
         runs.append(Run(config.method.name, int(config.seed), steps, values, task))
     return runs
@@ -77,13 +81,10 @@ def export_runs(sweep_dir: Path, out: Path, metric: str = "eval/return") -> list
     if Path(out).resolve().is_relative_to(Path(sweep_dir).resolve()):
         raise ValueError(f"export to {out}, below the sweep {sweep_dir}: its runs would be read again as new runs")
     written = []
-    for config_path in sorted(Path(sweep_dir).rglob("config.yaml")):
-        run = config_path.parent
+    select = omegaconf.OmegaConf.select
+    for run in _run_dirs(sweep_dir, metric):
         scalars = run / "logs" / "scalars"
-        if run.name == ".hydra" or not (scalars / f"{metric}.csv").exists():
-            continue
-        config = omegaconf.OmegaConf.load(config_path)
-        select = omegaconf.OmegaConf.select
+        config = omegaconf.OmegaConf.load(run / "config.yaml")
         dest = Path(out) / run.name
         (dest / "logs" / "scalars").mkdir(parents=True, exist_ok=True)
         kept = {"env": {"name": select(config, "env.name", default="task")},
