@@ -27,6 +27,7 @@ from torchrl_lb.trainer.config import register_configs
 from torchrl_lb.trainer.envs import env_factory
 from torchrl_lb.trainer.evaluation import eval_policy, evaluate
 from torchrl_lb.trainer.methods import make_storage, method_of
+from torchrl_lb.trainer.schedules import linear_lr, set_lr
 from torchrl_lb.trainer.validation import check_config, check_outputs
 
 register_configs()
@@ -121,6 +122,9 @@ def main(cfg: DictConfig) -> dict[str, float]:
         ended = data["next", "done"].squeeze(-1)
         if ended.any():
             metrics["train/return"] = float(data["next", "episode_reward"][ended].mean())
+        if cfg.algo.lr_end is not None:  # the linear schedule, from the frames alone (a resume follows it exactly)
+            metrics["train/lr"] = linear_lr(cfg.algo.lr, cfg.algo.lr_end, frames, cfg.total_frames)
+            set_lr(optimizer, metrics["train/lr"])
         if frames >= cfg.algo.init_random_frames and len(rb):  # (a hindsight buffer holds unfinished episodes)
             for step in range(cfg.algo.updates_per_batch):
                 metrics.update(update(rb.sample(), report=step == cfg.algo.updates_per_batch - 1))

@@ -130,3 +130,10 @@ def test_ou_noise_resumes_exactly(tmp_path):
            "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "checkpoint.keep=100",
            "eval.every_frames=500"]
     _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
+
+
+def test_lr_schedule_resumes_exactly(tmp_path):
+    """The linear learning-rate schedule is set from the restored frame count: the resumed run follows it."""
+    run = [*RUN[:3], *SMOKE[1:], "total_frames=1500", "algo.updates_per_batch=3", "algo.lr_end=1e-5",
+           "checkpoint.every_frames=500", "checkpoint.keep=100", "eval.every_frames=500"]
+    assert "train/lr" in _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)

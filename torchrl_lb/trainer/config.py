@@ -55,6 +55,7 @@ class AlgoConfig:
     name: str = MISSING
     gamma: float = 0.99
     lr: float = 1.0e-3
+    lr_end: Optional[float] = None  # anneal lr linearly to this over total_frames (SB3's linear schedule); null: constant
     adam_eps: float = 1.0e-7
     hidden: List[int] = field(default_factory=lambda: [64, 64])  # MLP widths
     batch_size: int = 128

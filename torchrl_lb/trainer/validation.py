@@ -71,6 +71,7 @@ RANGES: dict[str, Range] = {
     "collector.num_workers": _POSITIVE_INT,
     "algo.gamma": Range(0.0, 1.0, low_open=True),
     "algo.lr": _POSITIVE,
+    "algo.lr_end": Range(0.0, nullable=True),
     "algo.adam_eps": _POSITIVE,
     "algo.batch_size": _POSITIVE_INT,
     "algo.buffer_size": _POSITIVE_INT,
