@@ -17,7 +17,8 @@ def test_defaults_compose():
 
 def test_experiment_bundles_compose():
     cfg = config("experiment=mountaincar_dqn", "method=lb_dr")
-    assert (cfg.env.name, cfg.algo.name, cfg.algo.lr, cfg.total_frames) == ("MountainCar-v0", "dqn", 4e-3, 120000)
+    assert (cfg.env.name, cfg.algo.name, cfg.algo.lr, cfg.algo.lr_end, cfg.total_frames) == (
+        "MountainCar-v0", "dqn", 4e-3, 0.0, 120000)
     assert cfg.method.name == "lb_dr"
     cfg = config("experiment=mountaincar_continuous_td3")
     assert (cfg.env.name, cfg.algo.name, cfg.algo.noise, cfg.algo.sigma_init) == ("MountainCarContinuous-v0", "td3", "ou", 0.5)

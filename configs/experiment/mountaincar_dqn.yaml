@@ -2,7 +2,10 @@
 # DQN on MountainCar-v0 at the RL Zoo's strength (-100.8 +- 9.9 after 120k steps): its tuned hyper-parameters
 # (rl-baselines3-zoo hyperparams/dqn.yml, the version of its benchmark table) and SB3's DQN update rule (Huber
 # loss, gradient norm clipped at 10, no double Q, Adam's default eps). train_freq 16 with gradient_steps 8:
-# 8 updates every 16 steps; the target (600 env steps) is copied every 300 updates.
+# 8 updates every 16 steps; the target (600 env steps) is copied every 300 updates. One addition to the zoo's
+# settings: the learning rate annealed linearly to 0 over the run (SB3's linear schedule, `lin_4e-3` in the zoo's
+# notation). With the zoo's constant rate the greedy policy swings by 20-50 between late evaluations and 2 of 5
+# seeds ended at -132 (BENCHMARKS.md, "MountainCar-v0").
 # `train.py experiment=mountaincar_dqn method=none,lb_dr,nstep_lb_dr seed=0,1,2,3,4 -m`
 defaults:
   - override /env: mountaincar
@@ -18,6 +21,7 @@ eval:
 algo:
   gamma: 0.98
   lr: 4.0e-3
+  lr_end: 0.0
   adam_eps: 1.0e-8
   hidden: [256, 256]
   batch_size: 128
