@@ -1,0 +1,7 @@
+env:
+  name: MountainCarContinuous-v0
+algo:
+  name: td3
+method:
+  name: none
+seed: 1
