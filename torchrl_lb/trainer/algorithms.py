@@ -44,6 +44,7 @@ from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.trainer.envs import is_discrete
 from torchrl_lb.trainer.config import (AlgoConfig, CrossQConfig, DDPGConfig, DiscreteSACConfig, DQNConfig, REDQConfig,
                                       SACConfig, TD3Config)
+from torchrl_lb.trainer.gsde import LATENT_KEY, GSDEExploration, GSDEHead
 from torchrl_lb.trainer.networks import ConcatInputs, NatureCNN
 from torchrl_lb.trainer.normalization import RunningNorm
 
@@ -254,16 +255,34 @@ def _td3(cfg: TD3Config, env: EnvBase) -> Algorithm:
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
-def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> ProbabilisticActor:
-    """SAC's actor: a tanh-squashed Gaussian over the action box."""
-    module = TensorDictModule(
-        nn.Sequential(inputs.net(2 * _action_dim(env), cfg), NormalParamExtractor()), inputs.keys, ["loc", "scale"]
-    )
-    return ProbabilisticActor(
+def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> tuple[ProbabilisticActor, TensorDictModule]:
+    """SAC's actor, a tanh-squashed Gaussian over the action box, and the policy that collects with it: the actor
+    itself, or with ``exploration=gsde`` the gSDE noise on the actor's features (the Gaussian's scale is then
+    state-dependent, ``torchrl_lb.trainer.gsde``)."""
+    if cfg.exploration == "gsde":
+        if inputs.keys == ["pixels"]:
+            raise ValueError("algo.exploration=gsde is built for vector observations.")
+        features = MLP(in_features=inputs.size, out_features=cfg.hidden[-1], num_cells=list(cfg.hidden[:-1]),
+                       activation_class=nn.ReLU, activate_last_layer=True)
+        head = GSDEHead(cfg.hidden[-1], _action_dim(env), log_std_init=cfg.gsde_log_std_init)
+        module = TensorDictSequential(
+            TensorDictModule(ConcatInputs(features, inputs.keys, inputs.norm), inputs.keys, [LATENT_KEY]),
+            TensorDictModule(head, [LATENT_KEY], ["loc", "scale"]),
+        )
+    else:
+        module = TensorDictModule(
+            nn.Sequential(inputs.net(2 * _action_dim(env), cfg), NormalParamExtractor()), inputs.keys,
+            ["loc", "scale"],
+        )
+    space = env.action_spec.space
+    actor = ProbabilisticActor(
         module, in_keys=["loc", "scale"], spec=env.action_spec, distribution_class=TanhNormal,
-        distribution_kwargs={"low": env.action_spec.space.low, "high": env.action_spec.space.high},
-        return_log_prob=False,
+        distribution_kwargs={"low": space.low, "high": space.high}, return_log_prob=False,
     )
+    if cfg.exploration != "gsde":
+        return actor, actor
+    noise = GSDEExploration(head, space.low, space.high, resample_every=cfg.gsde_resample_every)
+    return actor, TensorDictSequential(module, noise)
 
 
 def _sac_family_kwargs(cfg: SACConfig, env: EnvBase) -> dict:
@@ -273,29 +292,29 @@ def _sac_family_kwargs(cfg: SACConfig, env: EnvBase) -> dict:
             "loss_function": cfg.loss_function}
 
 
-def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor, inputs: _Inputs,
+def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor, exploration, inputs: _Inputs,
                           target_updater: TargetNetUpdater | None) -> Algorithm:
     loss.make_value_estimator(gamma=cfg.gamma)
-    return Algorithm(loss, actor, actor, target_updater, _no_anneal, normalizer=inputs.norm,
+    return Algorithm(loss, actor, exploration, target_updater, _no_anneal, normalizer=inputs.norm,
                      action_spec=env.action_spec)
 
 
 def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
-    actor = _tanh_normal_actor(inputs, cfg, env)
+    actor, exploration = _tanh_normal_actor(inputs, cfg, env)
     loss = SACLoss(actor, _critic(inputs, _action_dim(env), cfg), num_qvalue_nets=2, **_sac_family_kwargs(cfg, env))
-    return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
+    return _stochastic_algorithm(cfg, env, loss, actor, exploration, inputs, _soft_update(cfg, loss))
 
 
 def _redq(cfg: REDQConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
-    actor = _tanh_normal_actor(inputs, cfg, env)
+    actor, exploration = _tanh_normal_actor(inputs, cfg, env)
     loss = REDQLoss(actor, _critic(inputs, _action_dim(env), cfg), num_qvalue_nets=cfg.num_qvalue_nets,
                     sub_sample_len=cfg.sub_sample_len, **_sac_family_kwargs(cfg, env))
     # REDQLoss registers its target-entropy buffer on first use: make it now, so that a fresh loss has the
     # buffer a checkpoint holds (else resuming fails with an unexpected key).
     _ = loss.target_entropy
-    return _stochastic_algorithm(cfg, env, loss, actor, inputs, _soft_update(cfg, loss))
+    return _stochastic_algorithm(cfg, env, loss, actor, exploration, inputs, _soft_update(cfg, loss))
 
 
 def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> ValueOperator:
@@ -318,10 +337,10 @@ def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> Va
 
 def _crossq(cfg: CrossQConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
-    actor = _tanh_normal_actor(inputs, cfg, env)
+    actor, exploration = _tanh_normal_actor(inputs, cfg, env)
     loss = CrossQLoss(actor, _renormalized_critic(inputs, _action_dim(env), cfg), num_qvalue_nets=2,
                       **_sac_family_kwargs(cfg, env))
-    return _stochastic_algorithm(cfg, env, loss, actor, inputs, None)  # CrossQ has no target networks
+    return _stochastic_algorithm(cfg, env, loss, actor, exploration, inputs, None)  # CrossQ: no target networks
 
 
 def spread_entropy(num_actions: int, spread: float) -> float:

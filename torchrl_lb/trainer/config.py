@@ -134,6 +134,12 @@ class SACConfig(AlgoConfig):
     tau: float = 0.05
     alpha_init: float = 1.0
     fixed_alpha: bool = False
+    # Collection noise: "independent" (a fresh draw from the actor's Gaussian each step) or "gsde" (SB3's
+    # state-dependent exploration, torchrl_lb.trainer.gsde: a noise matrix held over many steps, applied to the
+    # actor's last hidden features; its std starts at exp(gsde_log_std_init) and is learned).
+    exploration: str = "independent"
+    gsde_log_std_init: float = -3.67  # the RL Zoo's SAC on MountainCarContinuous
+    gsde_resample_every: int = 0  # steps of an episode between noise draws; 0: at episode starts only
 
 
 @dataclass

@@ -95,6 +95,7 @@ RANGES: dict[str, Range] = {
     "algo.policy_noise": Range(0.0),
     "algo.noise_clip": Range(0.0),
     "algo.alpha_init": _POSITIVE,
+    "algo.gsde_resample_every": _COUNT,
     "algo.target_entropy_weight": Range(0.0, 1.0, low_open=True),
     "algo.target_entropy_spread": Range(0.0, 1.0, low_open=True, high_open=True, nullable=True),
     "method.alpha": _UNIT,
@@ -142,6 +143,13 @@ def _check_combinations(cfg: DictConfig) -> None:
         raise ValueError(f"algo.loss_function must be 'l2', 'smooth_l1' or 'l1', got {algo.loss_function!r}.")
     if algo.name in ("ddpg", "td3") and algo.noise not in ("gaussian", "ou"):
         raise ValueError(f"algo.noise must be 'gaussian' or 'ou', got {algo.noise!r}.")
+    exploration = OmegaConf.select(cfg, "algo.exploration", default=None)
+    if exploration is not None and exploration not in ("independent", "gsde"):
+        raise ValueError(f"algo.exploration must be 'independent' or 'gsde', got {exploration!r}.")
+    if exploration == "gsde" and cfg.method.name == "retrace":
+        raise ValueError("method=retrace needs the behaviour policy's log-probability of each stored action; gSDE's "
+                         "actions are correlated over time, so a per-step density is not theirs: use "
+                         "algo.exploration=independent.")
     if cfg.eval.policy not in ("deterministic", "epsilon"):
         raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
     if cfg.total_frames < algo.frames_per_batch:
