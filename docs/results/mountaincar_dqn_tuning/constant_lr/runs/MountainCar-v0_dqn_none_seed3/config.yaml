@@ -1,0 +1,7 @@
+env:
+  name: MountainCar-v0
+algo:
+  name: dqn
+method:
+  name: none
+seed: 3
