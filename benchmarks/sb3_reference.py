@@ -1,5 +1,5 @@
-"""Stable-Baselines3's DQN (and TD3 on MountainCarContinuous) with the RL Zoo's hyper-parameters (the version of
-rl-baselines3-zoo's hyperparams/dqn.yml and td3.yml its benchmark table was made with), evaluated as this
+"""Stable-Baselines3's DQN (and TD3 or SAC on MountainCarContinuous) with the RL Zoo's hyper-parameters (the version
+of rl-baselines3-zoo's hyperparams/dqn.yml, td3.yml and sac.yml its benchmark table was made with), evaluated as this
 project's trainer does: 10 deterministic episodes every
 ``every`` steps. The reference that ``experiment=cartpole_dqn`` / ``acrobot_dqn`` are checked against, on the same
 machine. SB3 is not a dependency of torchrl-lb:
@@ -7,6 +7,7 @@ machine. SB3 is not a dependency of torchrl-lb:
     pip install --target /tmp/sb3 --no-deps stable-baselines3==2.9.2 pandas
     PYTHONPATH=/tmp/sb3 python benchmarks/sb3_reference.py CartPole-v1 0 > sb3_cartpole_seed0.json
 
+An entry is named by its env id, or ``SAC:<env id>`` for a second algorithm on the same env.
 Prints ``{"env", "seed", "curve": [[step, mean eval return], ...], "seconds"}``. With a third argument, the number
 of steps, it only times training (no evaluation) and prints ``{"env", "seed", "steps", "train_seconds",
 "frames_per_s"}``: the throughput side of the comparison (`benchmarks/throughput_vs_sb3.sh`).
@@ -18,7 +19,7 @@ import time
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import DQN, TD3
+from stable_baselines3 import DQN, SAC, TD3
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
@@ -41,12 +42,20 @@ ZOO = {
     # [400, 300], one update per step, policy delay 2, target-policy noise 0.2).
     "MountainCarContinuous-v0": dict(algo=TD3, total=300_000, every=5000, kw=dict(
         action_noise=OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=0.5 * np.ones(1)))),
+    "SAC:MountainCarContinuous-v0": dict(algo=SAC, total=50_000, every=5000, kw=dict(
+        learning_rate=3e-4, buffer_size=50_000, batch_size=512, ent_coef=0.1, train_freq=32, gradient_steps=32,
+        gamma=0.9999, tau=0.01, learning_starts=0, use_sde=True,
+        policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64]))),
 }
+
+
+def _env_id(entry: str) -> str:
+    return entry.split(":")[-1]
 
 
 def _model(env_id: str, seed: int):
     spec = ZOO[env_id]
-    return spec["algo"]("MlpPolicy", env_id, seed=seed, verbose=0, **spec["kw"])
+    return spec["algo"]("MlpPolicy", _env_id(env_id), seed=seed, verbose=0, **spec["kw"])
 
 
 class Eval(BaseCallback):
@@ -77,7 +86,7 @@ def main(env_id: str, seed: int) -> None:
     spec = ZOO[env_id]
     start = time.perf_counter()
     model = _model(env_id, seed)
-    callback = Eval(env_id, spec["every"], seed)
+    callback = Eval(_env_id(env_id), spec["every"], seed)
     model.learn(spec["total"], callback=callback)
     print(json.dumps({"env": env_id, "seed": seed, "curve": callback.curve, "seconds": time.perf_counter() - start}))
 
