@@ -22,7 +22,7 @@ def _collect(resample_every: int, frames_per_batch: int, batches: int):
     env = env_factory(cfg.env)()
     env.set_seed(0)
     algo = build_algorithm(cfg.algo, env)
-    features, head = algo.exploration_policy[0], algo.exploration_policy[-1].head
+    features, head = algo.exploration_policy[0], algo.exploration_policy[1].head
     with torch.no_grad():
         [layer for layer in features.modules() if isinstance(layer, torch.nn.Linear)][0].bias.add_(5.0)
     collector = Collector(env, algo.exploration_policy, frames_per_batch=frames_per_batch,
@@ -87,7 +87,7 @@ def test_losses_train_the_shared_log_std(algo, tmp_path):
     data = env.rollout(8, built.exploration_policy, break_when_any_done=False)
     losses = built.loss(data.exclude("_gsde_eps", LATENT_KEY))
     losses["loss_actor"].backward()
-    log_std = built.exploration_policy[-1].head.log_std
+    log_std = built.exploration_policy[1].head.log_std
     assert log_std.grad is not None and log_std.grad.abs().sum() > 0
     train(config(f"algo={algo}", *GSDE, *SMOKE), run_dir=tmp_path)  # the trainer runs it
 

@@ -44,7 +44,7 @@ from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.trainer.envs import is_discrete
 from torchrl_lb.trainer.config import (AlgoConfig, CrossQConfig, DDPGConfig, DiscreteSACConfig, DQNConfig, REDQConfig,
                                       SACConfig, TD3Config)
-from torchrl_lb.trainer.gsde import LATENT_KEY, GSDEExploration, GSDEHead
+from torchrl_lb.trainer.gsde import LATENT_KEY, NOISY_LOC_KEY, GSDEExploration, GSDEHead
 from torchrl_lb.trainer.networks import ConcatInputs, NatureCNN
 from torchrl_lb.trainer.normalization import RunningNorm
 
@@ -281,8 +281,9 @@ def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> tuple[P
     )
     if cfg.exploration != "gsde":
         return actor, actor
-    noise = GSDEExploration(head, space.low, space.high, resample_every=cfg.gsde_resample_every)
-    return actor, TensorDictSequential(module, noise)
+    noise = GSDEExploration(head, resample_every=cfg.gsde_resample_every)
+    squash = TanhModule(in_keys=[NOISY_LOC_KEY], out_keys=["action"], spec=env.action_spec)
+    return actor, TensorDictSequential(module, noise, squash)
 
 
 def _sac_family_kwargs(cfg: SACConfig, env: EnvBase) -> dict:

@@ -10,7 +10,8 @@ Two parts share one ``log_std`` parameter:
   Gaussian a gSDE action is drawn from, for a TorchRL ``ProbabilisticActor(TanhNormal)``. The losses use that
   actor unchanged: they draw independently per row from the same per-state distribution (SB3 draws one matrix per
   minibatch; the marginal is the same).
-- :class:`GSDEExploration` acts while collecting: ``tanh(loc + (std * eps) @ z)`` over the action box, with ``eps``
+- :class:`GSDEExploration` acts while collecting: ``loc + (std * eps) @ z``, squashed onto the action box by
+  TorchRL's ``TanhModule`` (the map TanhNormal uses), with ``eps``
   carried in the tensordict (like TorchRL's Ornstein-Uhlenbeck module carries its process) and drawn again at each
   episode start (``is_init``) and every ``resample_every`` steps of an episode (SB3: at each rollout start).
 
@@ -26,10 +27,11 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
 
-__all__ = ["GSDEHead", "GSDEExploration", "LATENT_KEY", "NOISE_KEY"]
+__all__ = ["GSDEHead", "GSDEExploration", "LATENT_KEY", "NOISE_KEY", "NOISY_LOC_KEY"]
 
 LATENT_KEY = "_gsde_latent"  # private: collectors do not store it
 NOISE_KEY = "_gsde_eps"
+NOISY_LOC_KEY = "_gsde_noisy_loc"  # loc + noise, before TorchRL's TanhModule maps it onto the action box
 
 
 class GSDEHead(nn.Module):
@@ -50,18 +52,16 @@ class GSDEHead(nn.Module):
 
 
 class GSDEExploration(TensorDictModuleBase):
-    """Writes ``action = low + (high - low) * (1 + tanh(loc + (std * eps) @ z)) / 2`` and the ``eps`` it used;
-    ``eps`` (``[latent_dim, action_dim]`` per env, standard normal) is drawn again where an episode starts and every
-    ``resample_every`` steps of an episode (0: at episode starts only). Like TorchRL's noise modules it adds noise
-    only under the RANDOM exploration type (a collector's) or none set."""
+    """Writes ``loc + (std * eps) @ z`` (for a TorchRL ``TanhModule`` to map onto the action box) and the ``eps``
+    it used; ``eps`` (``[latent_dim, action_dim]`` per env, standard normal) is drawn again where an episode starts
+    and every ``resample_every`` steps of an episode (0: at episode starts only). Like TorchRL's noise modules it
+    adds noise only under the RANDOM exploration type (a collector's) or none set."""
 
-    def __init__(self, head: GSDEHead, low: torch.Tensor, high: torch.Tensor, resample_every: int = 0) -> None:
+    def __init__(self, head: GSDEHead, resample_every: int = 0) -> None:
         super().__init__()
         self.head, self.resample_every = head, resample_every
-        self.register_buffer("low", torch.as_tensor(low, dtype=torch.float32))
-        self.register_buffer("high", torch.as_tensor(high, dtype=torch.float32))
         self.in_keys = ["loc", LATENT_KEY, "is_init", "step_count"]
-        self.out_keys = ["action", NOISE_KEY]
+        self.out_keys = [NOISY_LOC_KEY, NOISE_KEY]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         loc, latent = tensordict["loc"], tensordict[LATENT_KEY].detach()
@@ -77,7 +77,6 @@ class GSDEExploration(TensorDictModuleBase):
         noise = (latent.unsqueeze(-2) @ (self.head.log_std.exp() * eps).detach()).squeeze(-2)
         if exploration_type() not in (ExplorationType.RANDOM, None):  # as TorchRL's noise modules: none outside
             noise = torch.zeros_like(noise)
-        squashed = torch.tanh(loc + noise)
-        tensordict.set("action", self.low + (self.high - self.low) * (squashed + 1) / 2)
+        tensordict.set(NOISY_LOC_KEY, loc + noise)
         tensordict.set(NOISE_KEY, eps)
         return tensordict
