@@ -1,17 +1,20 @@
-"""Stable-Baselines3's DQN (and TD3 or SAC on MountainCarContinuous) with the RL Zoo's hyper-parameters (the version
-of rl-baselines3-zoo's hyperparams/dqn.yml, td3.yml and sac.yml its benchmark table was made with), evaluated as this
-project's trainer does: 10 deterministic episodes every
-``every`` steps. The reference that ``experiment=cartpole_dqn`` / ``acrobot_dqn`` are checked against, on the same
-machine. SB3 is not a dependency of torchrl-lb:
+"""Stable-Baselines3's DQN (and TD3, SAC or SB3-contrib's CrossQ on MountainCarContinuous) with the RL Zoo's
+hyper-parameters (the version of rl-baselines3-zoo's hyperparams/dqn.yml, td3.yml and sac.yml its benchmark table was
+made with; crossq.yml has no benchmark entry, the settings are the zoo's current ones), evaluated as this project's
+trainer does: 10 deterministic episodes every ``every`` steps. The reference that ``experiment=cartpole_dqn`` /
+``acrobot_dqn`` (and the other parity bundles) are checked against, on the same machine. SB3 is not a dependency of
+torchrl-lb:
 
     pip install --target /tmp/sb3 --no-deps stable-baselines3==2.9.2 pandas
+    pip install --target /tmp/sb3 --no-deps sb3-contrib==2.9.0    # for the CrossQ entry only
     PYTHONPATH=/tmp/sb3 python benchmarks/sb3_reference.py CartPole-v1 0 > sb3_cartpole_seed0.json
 
-An entry is named by its env id, or ``SAC:<env id>`` for a second algorithm on the same env.
+An entry is named by its env id, or ``SAC:<env id>`` / ``CrossQ:<env id>`` for another algorithm on the same env.
 Prints ``{"env", "seed", "curve": [[step, mean eval return], ...], "seconds"}``. With a third argument, the number
 of steps, it only times training (no evaluation) and prints ``{"env", "seed", "steps", "train_seconds",
 "frames_per_s"}``: the throughput side of the comparison (`benchmarks/throughput_vs_sb3.sh`).
 """
+import importlib
 import json
 import sys
 import time
@@ -46,6 +49,11 @@ ZOO = {
         learning_rate=3e-4, buffer_size=50_000, batch_size=512, ent_coef=0.1, train_freq=32, gradient_steps=32,
         gamma=0.9999, tau=0.01, learning_starts=0, use_sde=True,
         policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64]))),
+    # SB3-contrib's CrossQ with the zoo's crossq.yml entry; its defaults: batch 256, learned entropy weight from 1.0,
+    # Adam betas (0.5, 0.999), Batch Renorm momentum 0.01, eps 1e-3, warm-up 100k (actor and critics).
+    "CrossQ:MountainCarContinuous-v0": dict(algo="sb3_contrib.CrossQ", total=50_000, every=5000, kw=dict(
+        learning_rate=7e-4, buffer_size=50_000, train_freq=32, gradient_steps=32, gamma=0.9999, learning_starts=100,
+        use_sde=True, policy_delay=2, policy_kwargs=dict(use_expln=True, log_std_init=-1, net_arch=[64, 64]))),
 }
 
 
@@ -55,7 +63,11 @@ def _env_id(entry: str) -> str:
 
 def _model(env_id: str, seed: int):
     spec = ZOO[env_id]
-    return spec["algo"]("MlpPolicy", _env_id(env_id), seed=seed, verbose=0, **spec["kw"])
+    algo = spec["algo"]
+    if isinstance(algo, str):  # SB3-contrib's, imported only when asked for
+        module, name = algo.rsplit(".", 1)
+        algo = getattr(importlib.import_module(module), name)
+    return algo("MlpPolicy", _env_id(env_id), seed=seed, verbose=0, **spec["kw"])
 
 
 class Eval(BaseCallback):

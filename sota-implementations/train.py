@@ -54,7 +54,8 @@ def main(cfg: DictConfig) -> dict[str, float]:
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra_losses = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
-    optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
+    optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps,
+                                 betas=(cfg.algo.adam_beta1, 0.999))
 
     # Checkpoints: TorchRL's torchrl.checkpoint, every file digested; a resumed run loads the latest.
     counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
@@ -89,9 +90,9 @@ def main(cfg: DictConfig) -> dict[str, float]:
         losses = algo.loss(batch)
         for name, term in extra_losses.items():  # the algorithm's (action penalty) and the method's
             losses[name] = term(batch)
-        total = sum(value for key, value in losses.items() if key.startswith("loss_") or key == "loss")
         optimizer.zero_grad(set_to_none=True)
-        total.backward()
+        # every term, but the actor's only on its turn (algo.policy_delay; Adam skips what has no gradient)
+        algo.backward(losses, actor_step=(counters["updates"] + 1) % cfg.algo.policy_delay == 0)
         if cfg.algo.max_grad_norm is not None:
             torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), cfg.algo.max_grad_norm)
         optimizer.step()

@@ -46,6 +46,8 @@ def test_defaults_pass(algo, env, method):
     ("collector.num_envs=0", "collector.num_envs"),
     ("algo.lr=nan", "algo.lr"),
     ("algo.loss_function=huber", "algo.loss_function must be"),
+    ("algo.adam_beta1=1.0", r"algo.adam_beta1 must be in \[0, 1\)"),
+    ("algo.policy_delay=0", "algo.policy_delay"),
 ])
 def test_out_of_range_knobs_are_refused(override, message):
     with pytest.raises(ValueError, match=message):
@@ -56,6 +58,7 @@ def test_out_of_range_knobs_are_refused(override, message):
     (["algo=redq", "env=pendulum", "algo.sub_sample_len=10"], "must be below algo.num_qvalue_nets"),
     (["algo=redq", "env=pendulum", "algo.num_qvalue_nets=1"], "algo.num_qvalue_nets"),
     (["algo=crossq", "env=pendulum", "algo.batch_renorm_momentum=0"], "algo.batch_renorm_momentum"),
+    (["algo=crossq", "env=pendulum", "algo.batch_renorm_eps=0"], "algo.batch_renorm_eps"),
 ])
 def test_ensemble_and_renormalisation_knobs_are_refused(overrides, message):
     with pytest.raises(ValueError, match=message):
@@ -112,6 +115,7 @@ def test_algo_and_method_knobs_are_refused(overrides, message):
     (["method=opt_tight", "algo.batch_size=8"], r"method.slice_len must be in \[1, algo.batch_size=8\]"),
     (["buffer.storage=disk"], "buffer.storage"),
     (["eval.policy=greedy"], "eval.policy"),
+    (["algo=dqn", "algo.policy_delay=2"], "algo=dqn has no actor"),
 ])
 def test_impossible_combinations_are_refused(overrides, message):
     with pytest.raises(ValueError, match=message):

@@ -121,3 +121,25 @@ def test_no_noise_outside_random_exploration():
         explored = env.rollout(3, algo.exploration_policy, break_when_any_done=False)
     low, high = env.action_spec.space.low, env.action_spec.space.high
     torch.testing.assert_close(explored["action"], low + (high - low) * (torch.tanh(explored["loc"]) + 1) / 2)
+
+
+def test_expln_std_is_sb3s_and_exp_stays_the_default():
+    """SB3's ``use_expln``: ``exp(log_std)`` where ``log_std <= 0``, ``log1p(log_std) + 1`` above (its epsilon 1e-6
+    inside the log), continuous at 0; without it, ``exp``. The scale the losses see uses the same ``std``."""
+    from torchrl_lb.trainer.gsde import GSDEHead
+
+    values = torch.tensor([[-3.0, -1.0, 0.0, 0.5, 2.0]]).T  # [latent 5, action 1]
+    sb3 = torch.tensor([[torch.tensor(-3.0).exp(), torch.tensor(-1.0).exp(), 1.0,
+                         torch.tensor(0.5 + 1e-6).log1p() + 1, torch.tensor(2.0 + 1e-6).log1p() + 1]]).T
+    expln, plain = GSDEHead(5, 1, expln=True), GSDEHead(5, 1)
+    with torch.no_grad():
+        expln.log_std.copy_(values)
+        plain.log_std.copy_(values)
+    torch.testing.assert_close(expln.std(), sb3)
+    torch.testing.assert_close(plain.std(), values.exp())
+    latent = torch.ones(1, 5)
+    _, scale = expln(latent)
+    torch.testing.assert_close(scale, (sb3.square().sum() + 1e-6).sqrt().reshape(1, 1))
+    cfg = config("algo=crossq", *GSDE, "algo.gsde_expln=true")
+    algo = build_algorithm(cfg.algo, env_factory(cfg.env)())
+    assert algo.exploration_policy[1].head.expln

@@ -48,7 +48,7 @@ from torchrl_lb.trainer.gsde import LATENT_KEY, NOISY_LOC_KEY, GSDEExploration, 
 from torchrl_lb.trainer.networks import ConcatInputs, NatureCNN
 from torchrl_lb.trainer.normalization import RunningNorm
 
-__all__ = ["Algorithm", "ALGORITHMS", "build_algorithm", "input_keys"]
+__all__ = ["ACTOR_TERMS", "Algorithm", "ALGORITHMS", "build_algorithm", "input_keys", "objective"]
 
 
 @dataclass
@@ -64,6 +64,30 @@ class Algorithm:
     action_spec: TensorSpec | None = None  # the env's
     # Loss terms of the algorithm itself, by name, added to the loss module's (HER's DDPG: the action penalty).
     extra_losses: dict[str, Callable[[TensorDictBase], torch.Tensor]] = field(default_factory=dict)
+
+    def backward(self, losses: TensorDictBase, *, actor_step: bool = True) -> torch.Tensor:
+        """Back-propagates :func:`objective` (every term; the actor's only on its turn) into gradients zeroed to
+        None, and returns it. Off the actor's turn, the actor's parameters and the learned temperature keep no
+        gradient, so that Adam skips them (REDQ's critic loss reaches the actor with zero gradients, and Adam
+        would still move it by its moments)."""
+        total = objective(losses, actor_step=actor_step)
+        total.backward()
+        if not actor_step:
+            for parameter in self.actor_parameters():
+                parameter.grad = None
+        return total
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """What only the actor's terms train: the actor's parameters and the entropy temperature, if learned
+        (none for DQN)."""
+        loss = self.loss
+        if not hasattr(loss, "actor_network_params"):
+            return []
+        parameters = list(loss.actor_network_params.values(True, True))
+        log_alpha = getattr(loss, "log_alpha", None)
+        if isinstance(log_alpha, nn.Parameter):
+            parameters.append(log_alpha)
+        return parameters
 
     def observe(self, data: TensorDictBase) -> None:
         """Sees every collected batch (before it is stored): updates the observation statistics."""
@@ -108,6 +132,19 @@ class Algorithm:
             else:  # discrete: one-hot actions
                 values.append((out["action_value"] * action).sum(-1))
         return torch.stack(values)
+
+
+#: The loss terms that train the actor and its entropy temperature (TorchRL's names, and the action penalty's):
+#: with ``algo.policy_delay`` they join the objective only on the actor's turn.
+ACTOR_TERMS = frozenset({"loss_actor", "loss_alpha", "loss_action_l2"})
+
+
+def objective(losses: dict[str, torch.Tensor], *, actor_step: bool = True) -> torch.Tensor:
+    """What one gradient step descends: the sum of the loss terms (``loss`` and ``loss_*``), less the actor's
+    (:data:`ACTOR_TERMS`) when it is not the actor's turn. Those parameters then get no gradient, and Adam leaves
+    them and their moments as they are, as a separate actor optimiser that does not step would (TD3, SB3's CrossQ)."""
+    return sum(value for key, value in losses.items()
+               if (key.startswith("loss_") or key == "loss") and (actor_step or key not in ACTOR_TERMS))
 
 
 def stored_action(batch: TensorDictBase) -> torch.Tensor:
@@ -264,7 +301,8 @@ def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> tuple[P
             raise ValueError("algo.exploration=gsde is built for vector observations.")
         features = MLP(in_features=inputs.size, out_features=cfg.hidden[-1], num_cells=list(cfg.hidden[:-1]),
                        activation_class=nn.ReLU, activate_last_layer=True)
-        head = GSDEHead(cfg.hidden[-1], _action_dim(env), log_std_init=cfg.gsde_log_std_init)
+        head = GSDEHead(cfg.hidden[-1], _action_dim(env), log_std_init=cfg.gsde_log_std_init,
+                        expln=cfg.gsde_expln)
         module = TensorDictSequential(
             TensorDictModule(ConcatInputs(features, inputs.keys, inputs.norm), inputs.keys, [LATENT_KEY]),
             TensorDictModule(head, [LATENT_KEY], ["loc", "scale"]),
@@ -324,7 +362,8 @@ def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> Va
         raise ValueError("algo=crossq is built for vector observations.")
 
     def renorm(width: int) -> BatchRenorm1d:
-        return BatchRenorm1d(width, momentum=cfg.batch_renorm_momentum, warmup_steps=cfg.batch_renorm_warmup)
+        return BatchRenorm1d(width, momentum=cfg.batch_renorm_momentum, eps=cfg.batch_renorm_eps,
+                             warmup_steps=cfg.batch_renorm_warmup)
 
     width = inputs.size + act_dim
     layers: list[nn.Module] = [renorm(width)]

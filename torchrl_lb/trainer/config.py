@@ -57,6 +57,7 @@ class AlgoConfig:
     lr: float = 1.0e-3
     lr_end: Optional[float] = None  # anneal lr linearly to this over total_frames (SB3's linear schedule); null: constant
     adam_eps: float = 1.0e-7
+    adam_beta1: float = 0.9  # Adam's first-moment decay (CrossQ's paper and SB3's CrossQ: 0.5)
     hidden: List[int] = field(default_factory=lambda: [64, 64])  # MLP widths
     batch_size: int = 128
     buffer_size: int = 100_000
@@ -68,6 +69,9 @@ class AlgoConfig:
     loss_function: str = "l2"
     max_grad_norm: Optional[float] = None  # clip the gradient's global norm before each step (SB3's DQN: 10)
     target_update_every: int = 1  # soft target update every this many gradient updates (HER's DDPG: 40)
+    # The actor's terms (its loss, the entropy temperature's, an action penalty) join every this many updates; the
+    # critics' join every update (TD3's and CrossQ's policy delay). 1: every update. Algorithms with an actor only.
+    policy_delay: int = 1
     # Normalise observation (and goal) with running statistics, clipped to +-obs_norm_clip (HER's DDPG).
     obs_norm: bool = False
     obs_norm_clip: float = 5.0
@@ -140,6 +144,8 @@ class SACConfig(AlgoConfig):
     exploration: str = "independent"
     gsde_log_std_init: float = -3.67  # the RL Zoo's SAC on MountainCarContinuous
     gsde_resample_every: int = 0  # steps of an episode between noise draws; 0: at episode starts only
+    # std = exp(log_std) (false) or SB3's expln (true: exp below 0, log1p(log_std) + 1 above, so it grows slowly)
+    gsde_expln: bool = False
 
 
 @dataclass
@@ -160,6 +166,7 @@ class CrossQConfig(SACConfig):
     name: str = "crossq"
     batch_renorm_momentum: float = 0.01
     batch_renorm_warmup: int = 10_000  # updates before the renormalisation corrections are switched on
+    batch_renorm_eps: float = 1.0e-5  # added to the variance (TorchRL's default; SB3's CrossQ: 1e-3)
 
 
 @dataclass

@@ -36,18 +36,28 @@ NOISY_LOC_KEY = "_gsde_noisy_loc"  # loc + noise, before TorchRL's TanhModule ma
 
 class GSDEHead(nn.Module):
     """Features ``z`` -> (``loc``, ``scale``): ``loc`` a linear map of ``z`` clipped to +-``clip_mean``
-    (SB3), ``scale = sqrt(z.detach()^2 @ exp(log_std)^2 + 1e-6)`` (SB3 does not learn the features through the
-    noise by default)."""
+    (SB3), ``scale = sqrt(z.detach()^2 @ std^2 + 1e-6)`` (SB3 does not learn the features through the
+    noise by default), ``std`` from ``log_std`` as :meth:`std` says."""
 
-    def __init__(self, latent_dim: int, action_dim: int, log_std_init: float = -3.67, clip_mean: float = 2.0) -> None:
+    def __init__(self, latent_dim: int, action_dim: int, log_std_init: float = -3.67, clip_mean: float = 2.0,
+                 expln: bool = False) -> None:
         super().__init__()
         self.mu = nn.Linear(latent_dim, action_dim)
         self.log_std = nn.Parameter(torch.full((latent_dim, action_dim), float(log_std_init)))
-        self.clip_mean = clip_mean
+        self.clip_mean, self.expln = clip_mean, expln
+
+    def std(self) -> torch.Tensor:
+        """``exp(log_std)``; with ``expln`` (SB3's ``use_expln``), ``exp`` where ``log_std <= 0`` and
+        ``log1p(log_std) + 1`` above, so that a growing ``log_std`` raises the noise slowly."""
+        if not self.expln:
+            return self.log_std.exp()
+        above = self.log_std > 0
+        return torch.where(above, torch.log1p(self.log_std.clamp(min=0) + 1e-6) + 1.0,
+                           self.log_std.clamp(max=0).exp())
 
     def forward(self, latent: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         loc = self.mu(latent).clamp(-self.clip_mean, self.clip_mean)
-        variance = latent.detach().square() @ self.log_std.exp().square()
+        variance = latent.detach().square() @ self.std().square()
         return loc, (variance + 1e-6).sqrt()
 
 
@@ -74,7 +84,7 @@ class GSDEExploration(TensorDictModuleBase):
             if self.resample_every:
                 redraw = redraw | (tensordict["step_count"].reshape(loc.shape[:-1]) % self.resample_every == 0)
             eps = torch.where(redraw[..., None, None], fresh, eps)
-        noise = (latent.unsqueeze(-2) @ (self.head.log_std.exp() * eps).detach()).squeeze(-2)
+        noise = (latent.unsqueeze(-2) @ (self.head.std() * eps).detach()).squeeze(-2)
         if exploration_type() not in (ExplorationType.RANDOM, None):  # as TorchRL's noise modules: none outside
             noise = torch.zeros_like(noise)
         tensordict.set(NOISY_LOC_KEY, loc + noise)

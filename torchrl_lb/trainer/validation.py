@@ -73,6 +73,8 @@ RANGES: dict[str, Range] = {
     "algo.lr": _POSITIVE,
     "algo.lr_end": Range(0.0, nullable=True),
     "algo.adam_eps": _POSITIVE,
+    "algo.adam_beta1": Range(0.0, 1.0, high_open=True),
+    "algo.policy_delay": _POSITIVE_INT,
     "algo.batch_size": _POSITIVE_INT,
     "algo.buffer_size": _POSITIVE_INT,
     "algo.frames_per_batch": _POSITIVE_INT,
@@ -103,6 +105,7 @@ RANGES: dict[str, Range] = {
     "algo.sub_sample_len": _POSITIVE_INT,
     "algo.batch_renorm_momentum": Range(0.0, 1.0, low_open=True),
     "algo.batch_renorm_warmup": _COUNT,
+    "algo.batch_renorm_eps": _POSITIVE,
     "method.her_ratio": _UNIT,
     "method.n_steps": _POSITIVE_INT,
     "method.slice_len": _POSITIVE_INT,
@@ -139,6 +142,8 @@ def _check_combinations(cfg: DictConfig) -> None:
     if algo.name == "redq" and algo.sub_sample_len >= algo.num_qvalue_nets:
         raise ValueError(f"algo.sub_sample_len ({algo.sub_sample_len}) must be below algo.num_qvalue_nets "
                          f"({algo.num_qvalue_nets}): REDQ's target is the min over a random subset of its critics.")
+    if algo.name == "dqn" and algo.policy_delay != 1:
+        raise ValueError(f"algo.policy_delay ({algo.policy_delay}) delays an actor's updates; algo=dqn has no actor.")
     if algo.loss_function not in ("l2", "smooth_l1", "l1"):
         raise ValueError(f"algo.loss_function must be 'l2', 'smooth_l1' or 'l1', got {algo.loss_function!r}.")
     if algo.name in ("ddpg", "td3") and algo.noise not in ("gaussian", "ou"):
