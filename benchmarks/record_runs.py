@@ -22,6 +22,10 @@ SHORT = ["total_frames=600", "algo.frames_per_batch=100", "algo.init_random_fram
          "algo.batch_size=32", "eval.every_frames=300", "eval.episodes=1", "eval.max_steps=60", "progress_bar=false",
          "num_threads=1", "seed=5"]
 
+#: fetch_ddpg_cpu as it was when the Fetch cases were recorded (issue 15 moved it to a 1M buffer, Adam eps 1e-7 and
+#: 40 updates per batch, which SHORT overrides anyway).
+FETCH_CPU_AS_RECORDED = ["algo.buffer_size=200000", "algo.adam_eps=1e-8", "algo.updates_per_batch=10"]
+
 #: name -> overrides: the baseline, both bounds, the related methods, a checkpointed run, each algorithm family.
 CASES: dict[str, list[str]] = {
     "dqn_none": ["env=cartpole", "algo=dqn", "method=none"],
@@ -34,9 +38,10 @@ CASES: dict[str, list[str]] = {
     "discrete_sac_lb_dr": ["env=cartpole", "algo=discrete_sac", "method=lb_dr"],
     "sac_retrace": ["env=pendulum", "algo=sac", "method=retrace"],
     "td3_lb_dr": ["env=pendulum", "algo=td3", "method=lb_dr"],
-    "ddpg_her_fetch_reach": ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=her", "collector=single"],
-    "ddpg_lb_dr_gd_fetch_push": ["experiment=fetch_ddpg_cpu", "env=fetch_push", "method=lb_dr_gd",
-                                 "collector=single"],
+    "ddpg_her_fetch_reach": ["experiment=fetch_ddpg_cpu", *FETCH_CPU_AS_RECORDED, "env=fetch_reach", "method=her",
+                             "collector=single"],
+    "ddpg_lb_dr_gd_fetch_push": ["experiment=fetch_ddpg_cpu", *FETCH_CPU_AS_RECORDED, "env=fetch_push",
+                                 "method=lb_dr_gd", "collector=single"],
 }
 
 

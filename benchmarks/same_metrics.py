@@ -21,11 +21,13 @@ import sys
 import tempfile
 from pathlib import Path
 
+from record_runs import FETCH_CPU_AS_RECORDED  # (benchmarks/, the script's own directory)
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = {
     "cartpole_lb_dr": ["env=cartpole", "algo=dqn", "method=lb_dr", "total_frames=3000", "checkpoint.every_frames=1000",
                        "eval.every_frames=1000", "eval.episodes=2", "progress_bar=false", "seed=3"],
-    "fetch_push_lb_dr_gd": ["experiment=fetch_ddpg_cpu", "env=fetch_push", "method=lb_dr_gd", "total_frames=1500",
+    "fetch_push_lb_dr_gd": ["experiment=fetch_ddpg_cpu", *FETCH_CPU_AS_RECORDED, "env=fetch_push", "method=lb_dr_gd", "total_frames=1500",
                             "checkpoint.every_frames=500", "eval.every_frames=500", "eval.episodes=2",
                             "progress_bar=false", "seed=3", "collector=single"],
 }

@@ -28,13 +28,33 @@ DROPPED = {"atari_dqn_paper": {"algo.tau": 0.05, "algo.target_entropy_spread": 0
 CHANGED = {"atari_dqn_paper": {"algo.target_update_every": (20, 1)},
            "mountaincar_continuous_td3": {"total_frames": (40000, 100000), "checkpoint.every_frames": (10000, 0),
                                           "eval.episodes": (5, 10), "eval.every_frames": (5000, 10000),
-                                          "algo.sigma_init": (1.0, 0.5), "algo.sigma_end": (0.3, 0.5)}}
+                                          "algo.sigma_init": (1.0, 0.5), "algo.sigma_end": (0.3, 0.5)},
+           # issue 15: the HER reference's replay ratio on one worker (40 updates per 100 frames), a 1M buffer,
+           # Adam eps 1e-7, and a FetchPush-sized budget and evaluation
+           "fetch_ddpg_cpu": {"total_frames": (20000, 600000), "eval.every_frames": (2000, 25000),
+                              "eval.episodes": (20, 50), "checkpoint.every_frames": (10000, 50000),
+                              "algo.buffer_size": (200000, 1000000), "algo.adam_eps": (1e-08, 1e-07),
+                              "algo.updates_per_batch": (10, 40)}}
+
+
+#: Cases that changed on purpose by float rounding only, with the relative tolerance their values now keep: issue 15
+#: made HER's action penalty reuse the actor loss's actions (no second actor pass), so the two terms' gradients
+#: meet before the actor and round differently (measured: at most 2.1e-7 relative over these runs).
+ROUNDING = {"ddpg_her_fetch_reach": 1e-5, "ddpg_lb_dr_gd_fetch_push": 1e-5}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_fixed_seed_logs_are_unchanged(case, tmp_path):
     train(config(*CASES[case], *SHORT), run_dir=tmp_path)
-    assert run_logs(tmp_path) == {name.removesuffix(".csv"): parse_series(text) for name, text in LOGS[case].items()}
+    now = run_logs(tmp_path)
+    recorded = {name.removesuffix(".csv"): parse_series(text) for name, text in LOGS[case].items()}
+    if case not in ROUNDING:
+        assert now == recorded
+        return
+    assert now.keys() == recorded.keys()
+    for name, series in recorded.items():
+        assert [step for step, _ in now[name]] == [step for step, _ in series], name
+        assert [value for _, value in now[name]] == pytest.approx([value for _, value in series], rel=ROUNDING[case]), name
 
 
 def _flatten(tree, prefix=""):

@@ -264,13 +264,41 @@ def _deterministic_algorithm(cfg: DDPGConfig, env: EnvBase, loss: LossModule, ac
 
 
 class ActionPenalty:
-    """``weight * mean((a / a_max)^2)`` of the actor's actions on a batch: HER's DDPG actor penalty."""
+    """``weight * mean((a / a_max)^2)`` of the actor's actions on a batch: HER's DDPG actor penalty.
 
-    def __init__(self, actor: TensorDictModule, weight: float, scale: torch.Tensor) -> None:
+    DDPG's and TD3's actor losses have just run the actor on the batch's observations, with gradients: a forward
+    hook on the actor keeps that output, and the penalty reuses it rather than running the actor again (a fifth of
+    a Fetch update). It is reused only when it was computed, with a gradient, from this very batch's input tensors
+    (the same storage, kept alive until used); otherwise the actor runs again."""
+
+    def __init__(self, actor: TensorDictModule, weight: float, scale: torch.Tensor, reuse: bool = True) -> None:
         self.actor, self.weight, self.scale = actor, weight, scale
+        self._seen: tuple[list[torch.Tensor], torch.Tensor] | None = None  # (inputs, action) of the last grad call
+        if reuse:
+            actor.register_forward_hook(self._keep)
+
+    def _keep(self, module: nn.Module, args: tuple, output) -> None:
+        """Keeps the inputs and action of an actor call that carries a gradient (an actor loss's)."""
+        if not args or not isinstance(output, TensorDictBase):
+            return
+        action = output.get("action", None)
+        if action is not None and action.requires_grad:
+            self._seen = ([args[0].get(key) for key in self.actor.in_keys], action)
+
+    def _reusable(self, batch: TensorDictBase) -> torch.Tensor | None:
+        seen, self._seen = self._seen, None
+        if seen is None:
+            return None
+        inputs, action = seen
+        same = all(kept.data_ptr() == batch.get(key).data_ptr() and kept.shape == batch.get(key).shape
+                   for kept, key in zip(inputs, self.actor.in_keys))
+        return action if same else None
 
     def __call__(self, batch: TensorDictBase) -> torch.Tensor:
-        actions = self.actor(batch.select(*self.actor.in_keys).clone())["action"]
+        actions = self._reusable(batch)
+        if actions is None:
+            actions = self.actor(batch.select(*self.actor.in_keys).clone())["action"]
+            self._seen = None  # (the hook kept this call too)
         return self.weight * (actions / self.scale).square().mean()
 
 
