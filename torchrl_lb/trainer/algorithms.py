@@ -141,8 +141,9 @@ ACTOR_TERMS = frozenset({"loss_actor", "loss_alpha", "loss_action_l2"})
 
 def objective(losses: dict[str, torch.Tensor], *, actor_step: bool = True) -> torch.Tensor:
     """What one gradient step descends: the sum of the loss terms (``loss`` and ``loss_*``), less the actor's
-    (:data:`ACTOR_TERMS`) when it is not the actor's turn. Those parameters then get no gradient, and Adam leaves
-    them and their moments as they are, as a separate actor optimiser that does not step would (TD3, SB3's CrossQ)."""
+    (:data:`ACTOR_TERMS`) when it is not the actor's turn; :meth:`Algorithm.backward` then clears whatever gradient
+    still reaches the actor, so that Adam leaves it and its moments as a separate actor optimiser that does not step
+    would (TD3, SB3's CrossQ)."""
     return sum(value for key, value in losses.items()
                if (key.startswith("loss_") or key == "loss") and (actor_step or key not in ACTOR_TERMS))
 
