@@ -3,9 +3,10 @@
 # target, no target-policy noise), HER at 50%, 30 envs x 100 steps per iteration in worker processes, 40
 # updates of 5000, soft target update (tau 0.05) every 40 updates, gamma 0.99, no observation normalisation,
 # 6M-transition buffer, 5M frames for Push (use total_frames=14000000 for PushReach), evaluation every 200
-# iterations over 100 episodes. "Mostly the same as in FetchEnv" otherwise, so the action L2 penalty 0.05 of the Fetch
-# settings, and the squared TD error of Eq. 3 (TorchRL's TD3Loss defaults to Huber, which caps each sample's
-# gradient where a bound lifts a target by tens). `train.py experiment=pioneer_td3_paper env=pioneer_push method=lb_dr_gd`.
+# iterations over 100 episodes, and the squared TD error of Eq. 3 (TorchRL's TD3Loss defaults to Huber, which caps each
+# sample's gradient where a bound lifts a target by tens). No action penalty: the paper's "mostly the same as in
+# FetchEnv" may include Fetch's 0.05, but the CPU run that learned Push had none (docs/results.md).
+# `train.py experiment=pioneer_td3_paper env=pioneer_push method=lb_dr_gd`.
 defaults:
   - override /env: pioneer_push
   - override /algo: td3
@@ -43,6 +44,5 @@ algo:
   sigma_init: 0.2
   sigma_end: 0.2
   random_eps: 0.3
-  action_l2: 0.05
   loss_function: l2
   obs_norm: false
