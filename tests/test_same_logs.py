@@ -34,7 +34,14 @@ CHANGED = {"atari_dqn_paper": {"algo.target_update_every": (20, 1)},
            "fetch_ddpg_cpu": {"total_frames": (20000, 600000), "eval.every_frames": (2000, 25000),
                               "eval.episodes": (20, 50), "checkpoint.every_frames": (10000, 50000),
                               "algo.buffer_size": (200000, 1000000), "algo.adam_eps": (1e-08, 1e-07),
-                              "algo.updates_per_batch": (10, 40)}}
+                              "algo.updates_per_batch": (10, 40)},
+           # issue 15: Pioneer's CPU bundle at fetch_ddpg_cpu's replay ratio, the settings with which TD3 + HER learned
+           # Push (docs/results.md). (Both Pioneer bundles now also set algo.loss_function: l2, the paper's Eq. 3, a
+           # key the record predates.)
+           "pioneer_td3_cpu": {"total_frames": (100000, 600000),
+                               "eval.every_frames": (5000, 25000), "eval.episodes": (20, 50),
+                               "checkpoint.every_frames": (50000, 100000), "algo.buffer_size": (300000, 1000000),
+                               "algo.adam_eps": (1e-08, 1e-07), "algo.updates_per_batch": (20, 40)}}
 
 
 #: Cases that changed on purpose by float rounding only, with the relative tolerance their values now keep: issue 15
