@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import OmegaConf
+from tensordict.nn import TensorDictModule
 from torchrl.envs import ExplorationType, set_exploration_type
 
 from torchrl_lb.envs.pioneer.controller import push_action
@@ -46,36 +47,25 @@ def load_policy(run_dir: Path):
     return cfg, algo.policy, path
 
 
-def episode(env, act, seed: int, max_steps: int) -> dict[str, float]:
-    """One episode with ``act(tensordict) -> action tensor``; the cube's and car's track, summarised."""
+def episode(env, policy, seed: int, max_steps: int) -> dict[str, float]:
+    """One deterministic episode of ``policy`` (a TensorDict module writing ``action``) from reset seed ``seed``,
+    run by TorchRL's ``rollout``; the cube's and car's track, summarised."""
     env.set_seed(seed)
-    td = env.reset()
-    first = td["observation"].numpy().copy()
-    goal = td["desired_goal"].numpy().copy()
-    cube0 = first[CUBE_XY]
-    closest, actions, success, last = np.inf, [], False, first
-    for _ in range(max_steps):
-        td["action"] = act(td)
-        actions.append(td["action"].numpy().copy())
-        td = env.step(td)
-        nxt = td["next"]
-        last = nxt["observation"].numpy()
-        closest = min(closest, float(np.linalg.norm(last[CAR_XY] - last[CUBE_XY])))
-        success = success or bool(nxt["is_success"].any())
-        if bool(nxt["done"].any()):
-            break
-        td = nxt.clone()
-    actions = np.stack(actions)
-    cube1 = last[CUBE_XY]
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        rollout = env.rollout(max_steps, policy, break_when_any_done=True)
+    track = rollout["next", "observation"]
+    cube0, cube1 = rollout["observation"][0, CUBE_XY], track[-1, CUBE_XY]
+    goal, actions = rollout["desired_goal"][0], rollout["action"]
+    moved = float((cube1 - cube0).norm())
     return {
-        "success": float(success),
-        "touched": float(np.linalg.norm(cube1 - cube0) > MOVED),
-        "cube_moved_m": float(np.linalg.norm(cube1 - cube0)),
-        "toward_goal_m": float(np.linalg.norm(cube0 - goal) - np.linalg.norm(cube1 - goal)),
-        "closest_car_cube_m": closest,
-        "mean_abs_action": float(np.abs(actions).mean()),
-        "at_clip": float((np.abs(actions) > 0.95).mean()),
-        "steps": float(len(actions)),
+        "success": float(rollout["next", "is_success"].any()),
+        "touched": float(moved > MOVED),
+        "cube_moved_m": moved,
+        "toward_goal_m": float((cube0 - goal).norm() - (cube1 - goal).norm()),
+        "closest_car_cube_m": float((track[:, CAR_XY] - track[:, CUBE_XY]).norm(dim=-1).min()),
+        "mean_abs_action": float(actions.abs().mean()),
+        "at_clip": float((actions.abs() > 0.95).float().mean()),
+        "steps": float(rollout.shape[0]),
     }
 
 
@@ -90,21 +80,19 @@ def main(argv: list[str] | None = None) -> None:
     env = env_factory(cfg.env, evaluation=True)()
     rng = np.random.default_rng(0)
 
-    def learned(td):
-        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
-            return policy(td.clone())["action"]
-
-    def random(td):
+    def random(observation: torch.Tensor) -> torch.Tensor:
         return torch.as_tensor(rng.uniform(-1.0, 1.0, size=2), dtype=torch.float32)
 
-    def scripted(td):
-        return torch.as_tensor(push_action(td["observation"].numpy(), td["desired_goal"].numpy()), dtype=torch.float32)
+    def scripted(observation: torch.Tensor, desired_goal: torch.Tensor) -> torch.Tensor:
+        return torch.as_tensor(push_action(observation.numpy(), desired_goal.numpy()), dtype=torch.float32)
 
-    policies = {f"learned ({path.name})": learned, "random": random, "scripted controller": scripted}
+    policies = {f"learned ({path.name})": policy,
+                "random": TensorDictModule(random, ["observation"], ["action"]),
+                "scripted controller": TensorDictModule(scripted, ["observation", "desired_goal"], ["action"])}
     seeds = [1_000_000 + i for i in range(args.episodes)]
     results = {}
-    for name, act in policies.items():
-        rows = [episode(env, act, seed, cfg.eval.max_steps) for seed in seeds]
+    for name, module in policies.items():
+        rows = [episode(env, module, seed, cfg.eval.max_steps) for seed in seeds]
         results[name] = {key: float(np.mean([row[key] for row in rows])) for key in rows[0]}
     columns = list(next(iter(results.values())))
     print(f"{args.episodes} episodes each, the same reset seeds; run {args.run_dir.name}\n")

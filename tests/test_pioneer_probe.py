@@ -24,11 +24,11 @@ def _scripted(observation: torch.Tensor, desired_goal: torch.Tensor) -> torch.Te
 @pytest.mark.parametrize("seed", [3, 11])
 def test_episode_summary_matches_torchrls_rollout(seed):
     env = env_factory(config("experiment=pioneer_td3_cpu", "env=pioneer_push").env, evaluation=True)()
-    summary = probe.episode(env, lambda td: _scripted(td["observation"], td["desired_goal"]), seed, 100)
+    scripted = TensorDictModule(_scripted, ["observation", "desired_goal"], ["action"])
+    summary = probe.episode(env, scripted, seed, 100)
 
     env.set_seed(seed)
-    rollout = env.rollout(100, TensorDictModule(_scripted, ["observation", "desired_goal"], ["action"]),
-                          break_when_any_done=True)
+    rollout = env.rollout(100, scripted, break_when_any_done=True)
     cube0, cube1 = rollout["observation"][0, 7:9].numpy(), rollout["next", "observation"][-1, 7:9].numpy()
     goal = rollout["desired_goal"][0].numpy()
     assert summary["steps"] == rollout.shape[0]
