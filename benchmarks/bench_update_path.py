@@ -1,0 +1,102 @@
+"""Faster update paths for ``experiment=pioneer_td3_cpu`` (TD3 + lb-DR+GD on PioneerPush, [256, 256], batch 256), tried
+for issue 15: TorchRL's ``TD3Loss`` as the trainer builds it ("stock"), the same loss with ``deactivate_vmap=True``
+(a plain loop over the two critics instead of ``torch.vmap``), and the stock loss's forward under ``torch.compile``.
+Each case is 40 updates (one collector batch's worth: sample, loss, backward, Adam step) on its own copy of the
+networks and buffer; the cases alternate in one process, one thread; ratio = case / stock per round, median.
+
+    python benchmarks/bench_update_path.py [--repeats N] [--cases stock,no_vmap,compiled]
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import torch
+from common import interleaved_times, paired_ratio
+from torchrl.collectors import Collector
+from torchrl.envs.utils import RandomPolicy
+from torchrl.objectives import SoftUpdate, TD3Loss
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from trainer_configs import config  # noqa: E402
+
+from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
+from torchrl_lb.trainer.envs import env_factory  # noqa: E402
+from torchrl_lb.trainer.methods import make_storage, method_of  # noqa: E402
+
+UPDATES = 40
+OVERRIDES = ("experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd", "collector=single")
+
+
+def without_vmap(algo, cfg, env):
+    """The algorithm with its TD3Loss rebuilt, through TorchRL's constructor, with ``deactivate_vmap=True``."""
+    stock = algo.loss
+    loss = TD3Loss(stock.actor_network, stock.qvalue_network, action_spec=env.action_spec, num_qvalue_nets=2,
+                   policy_noise=cfg.algo.policy_noise, noise_clip=cfg.algo.noise_clip,
+                   loss_function=cfg.algo.loss_function, deactivate_vmap=True)
+    loss.make_value_estimator(gamma=cfg.algo.gamma)
+    return dataclasses.replace(algo, loss=loss, target_updater=SoftUpdate(loss, tau=cfg.algo.tau))
+
+
+def make_case(name: str):
+    """An update closure over its own algorithm, buffer and optimiser, as the trainer's loop has them."""
+    torch.manual_seed(0)
+    cfg = config(*OVERRIDES)
+    make = env_factory(cfg.env)
+    env = make()
+    algo = build_algorithm(cfg.algo, env)
+    if name == "no_vmap":
+        algo = without_vmap(algo, cfg, env)
+    method = method_of(cfg)
+    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
+                              cfg.env)
+    extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    collector = Collector(make, RandomPolicy(env.action_spec), frames_per_batch=500, total_frames=2000)
+    collector.set_seed(0)
+    for data in collector:
+        algo.observe(data)
+        method.write(rb, data)
+    collector.shutdown()
+    optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
+    loss = torch.compile(algo.loss) if name == "compiled" else algo.loss
+
+    def updates() -> None:
+        for _ in range(UPDATES):
+            batch = rb.sample()
+            losses = loss(batch)
+            for key, term in extra.items():
+                losses[key] = term(batch)
+            optimizer.zero_grad(set_to_none=True)
+            algo.backward(losses)
+            optimizer.step()
+
+    return updates
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=8)
+    parser.add_argument("--cases", default="stock,no_vmap,compiled")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    names = args.cases.split(",")
+    if names[0] != "stock":
+        raise SystemExit("--cases must start with stock, the reference of the ratios")
+    cases = {}
+    for name in names:
+        start = time.perf_counter()
+        cases[name] = make_case(name)
+        cases[name]()  # a first call: torch.compile compiles here
+        print(f"{name}: set-up and first {UPDATES} updates {time.perf_counter() - start:.1f} s", flush=True)
+    times = interleaved_times(cases, args.repeats)
+    per_update = {name: round(1000 * min(values) / UPDATES, 2) for name, values in times.items()}
+    print(f"{args.repeats} rounds of {UPDATES} updates: fastest ms/update {per_update}")
+    for name in names[1:]:
+        print(f"{name} / stock (median per round): {paired_ratio(times, name, 'stock'):.3f}")
+
+
+if __name__ == "__main__":
+    main()
