@@ -8,6 +8,7 @@ from torchrl_lb.intervals import (
     improvement_interval,
     interval,
     iqm,
+    iqm_curve,
     mean_std,
     probability_of_improvement,
     stratified_bootstrap,
@@ -65,3 +66,20 @@ def test_improvement_interval():
     point, low, high = improvement_interval({"a": np.array([1.0, 3.0, 5.0])}, {"a": np.array([2.0, 4.0, 6.0])},
                                             reps=500)
     assert point == pytest.approx(3 / 9) and 0.0 <= low <= point <= high <= 1.0 and low < high
+
+
+def test_iqm_curve_is_the_per_step_interval():
+    # Each step's IQM and band are what interval() gives for that step's runs alone, on the same draws.
+    curves = np.random.default_rng(3).normal(size=(5, 7))
+    middle, low, high = iqm_curve(curves, reps=300, seed=4)
+    for step in range(curves.shape[1]):
+        assert (middle[step], low[step], high[step]) == interval(
+            {"a": curves[:, step]}, lambda sample: iqm(sample["a"]), reps=300, seed=4)
+    # By hand: runs [0, 1, 2, 100] and [10, 20, 30, 1000] at two steps -> IQMs 1.5 and 25 (means 25.75, 265).
+    by_hand = np.array([[0.0, 10.0], [1.0, 20.0], [2.0, 30.0], [100.0, 1000.0]])
+    assert iqm_curve(by_hand, reps=50)[0].tolist() == [1.5, 25.0]
+    # One run: no spread, a degenerate band.
+    one = iqm_curve(np.array([[0.1, 0.4]]), reps=20)
+    assert all(part.tolist() == [0.1, 0.4] for part in one)
+    with pytest.raises(ValueError, match="runs, steps"):
+        iqm_curve(np.zeros(3))

@@ -86,7 +86,7 @@ def test_tasks_get_their_own_tables_panels_and_diagnostic_figures(tmp_path, caps
     assert "| her | 1 | 20 | 0.10 +- 0.00 |" in slide and "| lb_gd | 1 | 20 | 0.05 +- 0.00 |" in slide
     main([str(tmp_path), "--metric", ret])  # her is found and used as the baseline
     assert "ratio to her" in capsys.readouterr().out
-    for name in ("learning_curves_by_task", "bound_fraction_goal", "learned_value"):
+    for name in ("learning_curves_by_task", "learning_curves_iqm", "bound_fraction_goal", "learned_value"):
         assert (tmp_path / f"{name}.png").stat().st_size > 0 and (tmp_path / f"{name}.pdf").stat().st_size > 0
     assert not (tmp_path / "bound_fraction_return.png").exists()  # nothing logged it
 

@@ -14,7 +14,8 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-__all__ = ["iqm", "improvement_interval", "interval", "mean_std", "probability_of_improvement", "stratified_bootstrap"]
+__all__ = ["iqm", "iqm_curve", "improvement_interval", "interval", "mean_std", "probability_of_improvement",
+           "stratified_bootstrap"]
 
 Scores = Mapping[str, np.ndarray]
 
@@ -27,6 +28,29 @@ def iqm(scores: np.ndarray) -> float:
         raise ValueError("iqm of no scores.")
     cut = int(0.25 * values.size)
     return float(values[cut:values.size - cut].mean())
+
+
+def _iqm_over_runs(values: np.ndarray) -> np.ndarray:
+    """:func:`iqm` over the second-to-last axis (runs) of ``[..., runs, steps]``."""
+    ordered = np.sort(values, axis=-2)
+    cut = int(0.25 * values.shape[-2])
+    return ordered[..., cut:values.shape[-2] - cut, :].mean(axis=-2)
+
+
+def iqm_curve(curves: np.ndarray, *, confidence: float = 0.95, reps: int = 2000,
+              seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The IQM across runs at every step of ``curves`` (``[runs, steps]``, one task) and its percentile bootstrap
+    interval: each of ``reps`` resamples redraws the runs with replacement, whole curves at a time (one task, so
+    the stratified bootstrap of :func:`interval` at each step). Returns ``(iqm, low, high)``, each ``[steps]``."""
+    values = np.asarray(curves, dtype=np.float64)
+    if values.ndim != 2 or values.shape[0] == 0:
+        raise ValueError(f"iqm_curve needs [runs, steps] curves of at least one run, got shape {values.shape}.")
+    runs = values.shape[0]
+    draws = np.random.default_rng(seed).integers(0, runs, (reps, runs))
+    samples = _iqm_over_runs(values[draws])  # [reps, steps]
+    tail = (1.0 - confidence) / 2.0
+    low, high = np.quantile(samples, [tail, 1.0 - tail], axis=0)
+    return _iqm_over_runs(values), low, high
 
 
 def mean_std(scores: np.ndarray) -> tuple[float, float]:

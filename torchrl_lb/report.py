@@ -7,7 +7,8 @@ writes).
 Each run directory holds ``config.yaml`` and ``logs/scalars/<name>.csv`` (``step,value`` rows). Runs are grouped
 by task (``env.name``) and method; curves are the mean across seeds with a shaded +-1 std, cut to the frames all
 runs of a method reached. Written to the first sweep dir (or ``--out``): ``learning_curves`` (all runs) and
-``learning_curves_by_task`` (a panel per task), the per-kind fractions of a higher value target
+``learning_curves_by_task`` (a panel per task), ``learning_curves_iqm`` (the same panels as IQM across seeds
+with 95% bootstrap bands), the per-kind fractions of a higher value target
 (``bound_fraction_*``) and the learned value (``learned_value``) where logged, each as PNG and PDF; and
 ``summary.md``: per method the final value and frames to ``--threshold``; per task the frames each method
 takes to reach the baseline's final performance as a ratio to the baseline's (``--baseline``: her, else none),
@@ -30,10 +31,10 @@ from pathlib import Path
 import numpy as np
 from torchrl_lb._extras import require
 
-from torchrl_lb.intervals import improvement_interval, interval, iqm, mean_std
+from torchrl_lb.intervals import improvement_interval, interval, iqm, iqm_curve, mean_std
 
 __all__ = ["Run", "load_runs", "export_runs", "aligned", "mean_curve", "summary_table", "baseline_table",
-           "interval_table", "plot_curves", "plot_panels", "main"]
+           "interval_table", "plot_curves", "plot_panels", "plot_iqm_panels", "main"]
 
 
 @dataclass
@@ -295,6 +296,29 @@ def plot_panels(runs: list[Run], metric: str, out: Path) -> None:
     plt.close(fig)
 
 
+def plot_iqm_panels(runs: list[Run], metric: str, out: Path, *, reps: int = 2000) -> None:
+    """One panel per task, one curve per method: the IQM across seeds at each evaluation, with its 95% bootstrap
+    band (:func:`torchrl_lb.intervals.iqm_curve`; cut to the frames all the method's runs reached); PNG and PDF."""
+    plt = _pyplot()
+
+    tasks = _by_task(runs)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
+    for ax, (task, task_runs) in zip(axes[0], tasks.items()):
+        for method, group in sorted(_by_method(task_runs).items()):
+            steps, values = aligned(group)
+            middle, low, high = iqm_curve(values, reps=reps)
+            ax.plot(steps, middle, label=f"{method} ({len(group)})")
+            ax.fill_between(steps, low, high, alpha=0.25)
+        ax.set_title(f"{task}: IQM, 95% bootstrap CI")
+        ax.set_xlabel("frames")
+        ax.set_ylabel(metric)
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    for suffix in (".png", ".pdf"):
+        fig.savefig(out.with_suffix(suffix))
+    plt.close(fig)
+
+
 #: Diagnostics drawn when logged: the fractions with a higher value target per bound kind, the learned value.
 DIAGNOSTIC_FIGURES = {
     "bound_fraction_return": "lower_bound/frac_return_bound_higher",
@@ -326,7 +350,9 @@ def main(argv: list[str] | None = None) -> None:
     out = out_dir / "learning_curves"
     plot_curves(runs, args.metric, out, title=str(args.sweep_dir[0].resolve().name))
     plot_panels(runs, args.metric, out_dir / "learning_curves_by_task")
-    figures = [out.with_suffix(".png"), (out_dir / "learning_curves_by_task").with_suffix(".png")]
+    plot_iqm_panels(runs, args.metric, out_dir / "learning_curves_iqm")
+    figures = [out.with_suffix(".png")] + [(out_dir / name).with_suffix(".png")
+                                           for name in ("learning_curves_by_task", "learning_curves_iqm")]
     for name, metric in DIAGNOSTIC_FIGURES.items():
         logged = [run for sweep in args.sweep_dir for run in load_runs(sweep, metric)]
         if logged:
