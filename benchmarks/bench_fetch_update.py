@@ -11,9 +11,7 @@ import sys
 from pathlib import Path
 
 import torch
-from common import interleaved_times, paired_ratio
-from torchrl.collectors import Collector
-from torchrl.envs.utils import RandomPolicy
+from common import fill_randomly, interleaved_times, paired_ratio, update_steps
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from trainer_configs import config  # noqa: E402
@@ -38,25 +36,9 @@ def make_case(hidden: str, reuse: bool):
     extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
     penalty = extra["loss_action_l2"]
     extra["loss_action_l2"] = ActionPenalty(penalty.actor, penalty.weight, penalty.scale, reuse=reuse)
-    collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=500, total_frames=2000)
-    collector.set_seed(0)
-    for data in collector:
-        algo.observe(data)
-        method.write(rb, data)
-    collector.shutdown()
+    fill_randomly(make, algo, method, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
-
-    def updates() -> None:
-        for _ in range(UPDATES):
-            batch = rb.sample()
-            losses = algo.loss(batch)
-            for name, term in extra.items():
-                losses[name] = term(batch)
-            optimizer.zero_grad(set_to_none=True)
-            algo.backward(losses)
-            optimizer.step()
-
-    return updates
+    return update_steps(algo.loss, algo, rb, extra, optimizer, UPDATES)
 
 
 def main() -> None:

@@ -15,9 +15,7 @@ import time
 from pathlib import Path
 
 import torch
-from common import interleaved_times, paired_ratio
-from torchrl.collectors import Collector
-from torchrl.envs.utils import RandomPolicy
+from common import fill_randomly, interleaved_times, paired_ratio, update_steps
 from torchrl.objectives import SoftUpdate, TD3Loss
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
@@ -54,26 +52,10 @@ def make_case(name: str):
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
-    collector = Collector(make, RandomPolicy(env.action_spec), frames_per_batch=500, total_frames=2000)
-    collector.set_seed(0)
-    for data in collector:
-        algo.observe(data)
-        method.write(rb, data)
-    collector.shutdown()
+    fill_randomly(make, algo, method, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     loss = torch.compile(algo.loss) if name == "compiled" else algo.loss
-
-    def updates() -> None:
-        for _ in range(UPDATES):
-            batch = rb.sample()
-            losses = loss(batch)
-            for key, term in extra.items():
-                losses[key] = term(batch)
-            optimizer.zero_grad(set_to_none=True)
-            algo.backward(losses)
-            optimizer.step()
-
-    return updates
+    return update_steps(loss, algo, rb, extra, optimizer, UPDATES)
 
 
 def main() -> None:

@@ -93,3 +93,35 @@ def interleaved_times(
             if rep >= warmup:
                 times[name].append(elapsed)
     return times
+
+
+def fill_randomly(make_env: Callable, algo, method, rb, frames: int = 2000) -> None:
+    """Writes ``frames`` random-action frames (seed 0) into ``rb`` as the trainer's loop does: the algorithm sees
+    each batch (observation statistics), then the method writes it."""
+    from torchrl.collectors import Collector
+    from torchrl.envs.utils import RandomPolicy
+
+    collector = Collector(make_env, RandomPolicy(make_env().action_spec), frames_per_batch=500, total_frames=frames)
+    collector.set_seed(0)
+    for data in collector:
+        algo.observe(data)
+        method.write(rb, data)
+    collector.shutdown()
+
+
+def update_steps(loss: Callable, algo, rb, extra: dict, optimizer: torch.optim.Optimizer,
+                 count: int) -> Callable[[], None]:
+    """A closure doing ``count`` of the trainer's updates: sample, ``loss`` and the ``extra`` terms, backward,
+    optimiser step."""
+
+    def updates() -> None:
+        for _ in range(count):
+            batch = rb.sample()
+            losses = loss(batch)
+            for key, term in extra.items():
+                losses[key] = term(batch)
+            optimizer.zero_grad(set_to_none=True)
+            algo.backward(losses)
+            optimizer.step()
+
+    return updates

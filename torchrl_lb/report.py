@@ -275,18 +275,24 @@ def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
     return "\n\n".join(sections)
 
 
-def plot_panels(runs: list[Run], metric: str, out: Path) -> None:
-    """One panel per task, one curve (mean +- std across seeds) per method; PNG and PDF."""
+def _mean_band(group: list[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    steps, mean, std = mean_curve(group)
+    return steps, mean, mean - std, mean + std
+
+
+def _panels(runs: list[Run], metric: str, out: Path, band, title: str) -> None:
+    """One panel per task (titled ``title.format(task=...)``), one curve per method: ``band(runs of the method)``
+    gives its ``(steps, middle, low, high)``; PNG and PDF."""
     plt = _pyplot()
 
     tasks = _by_task(runs)
     fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
     for ax, (task, task_runs) in zip(axes[0], tasks.items()):
         for method, group in sorted(_by_method(task_runs).items()):
-            steps, mean, std = mean_curve(group)
-            ax.plot(steps, mean, label=f"{method} ({len(group)})")
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.25)
-        ax.set_title(task)
+            steps, middle, low, high = band(group)
+            ax.plot(steps, middle, label=f"{method} ({len(group)})")
+            ax.fill_between(steps, low, high, alpha=0.25)
+        ax.set_title(title.format(task=task))
         ax.set_xlabel("frames")
         ax.set_ylabel(metric)
         ax.legend(fontsize="small")
@@ -294,29 +300,22 @@ def plot_panels(runs: list[Run], metric: str, out: Path) -> None:
     for suffix in (".png", ".pdf"):
         fig.savefig(out.with_suffix(suffix))
     plt.close(fig)
+
+
+def plot_panels(runs: list[Run], metric: str, out: Path) -> None:
+    """One panel per task, one curve (mean +- std across seeds) per method; PNG and PDF."""
+    _panels(runs, metric, out, _mean_band, "{task}")
 
 
 def plot_iqm_panels(runs: list[Run], metric: str, out: Path, *, reps: int = 2000) -> None:
     """One panel per task, one curve per method: the IQM across seeds at each evaluation, with its 95% bootstrap
     band (:func:`torchrl_lb.intervals.iqm_curve`; cut to the frames all the method's runs reached); PNG and PDF."""
-    plt = _pyplot()
 
-    tasks = _by_task(runs)
-    fig, axes = plt.subplots(1, len(tasks), figsize=(5 * len(tasks), 3.8), squeeze=False)
-    for ax, (task, task_runs) in zip(axes[0], tasks.items()):
-        for method, group in sorted(_by_method(task_runs).items()):
-            steps, values = aligned(group)
-            middle, low, high = iqm_curve(values, reps=reps)
-            ax.plot(steps, middle, label=f"{method} ({len(group)})")
-            ax.fill_between(steps, low, high, alpha=0.25)
-        ax.set_title(f"{task}: IQM, 95% bootstrap CI")
-        ax.set_xlabel("frames")
-        ax.set_ylabel(metric)
-        ax.legend(fontsize="small")
-    fig.tight_layout()
-    for suffix in (".png", ".pdf"):
-        fig.savefig(out.with_suffix(suffix))
-    plt.close(fig)
+    def band(group: list[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        steps, values = aligned(group)
+        return (steps, *iqm_curve(values, reps=reps))
+
+    _panels(runs, metric, out, band, "{task}: IQM, 95% bootstrap CI")
 
 
 #: Diagnostics drawn when logged: the fractions with a higher value target per bound kind, the learned value.
