@@ -7,6 +7,8 @@ from collections.abc import Callable
 
 import torch
 from tensordict import TensorDict
+from torchrl.collectors import Collector
+from torchrl.envs.utils import RandomPolicy
 
 
 class EpisodeStream:
@@ -98,9 +100,6 @@ def interleaved_times(
 def fill_randomly(make_env: Callable, algo, method, rb, frames: int = 2000) -> None:
     """Writes ``frames`` random-action frames (seed 0) into ``rb`` as the trainer's loop does: the algorithm sees
     each batch (observation statistics), then the method writes it."""
-    from torchrl.collectors import Collector
-    from torchrl.envs.utils import RandomPolicy
-
     collector = Collector(make_env, RandomPolicy(make_env().action_spec), frames_per_batch=500, total_frames=frames)
     collector.set_seed(0)
     for data in collector:

@@ -23,11 +23,10 @@ Scores = Mapping[str, np.ndarray]
 def iqm(scores: np.ndarray) -> float:
     """Interquartile mean: the mean of the runs left after dropping ``floor(n / 4)`` of the lowest and as many
     of the highest (``scipy.stats.trim_mean(scores, 0.25, axis=None)``, rliable's ``aggregate_iqm``)."""
-    values = np.sort(np.asarray(scores, dtype=np.float64).reshape(-1))
+    values = np.asarray(scores, dtype=np.float64).reshape(-1, 1)
     if values.size == 0:
         raise ValueError("iqm of no scores.")
-    cut = int(0.25 * values.size)
-    return float(values[cut:values.size - cut].mean())
+    return float(_iqm_over_runs(values)[0])
 
 
 def _iqm_over_runs(values: np.ndarray) -> np.ndarray:
