@@ -78,12 +78,15 @@ def test_tasks_get_their_own_tables_panels_and_diagnostic_figures(tmp_path, caps
     table = baseline_table(runs, "her")
     push, slide = table.split("### Slide")
     # Push: her mean 0, 0.3, 0.5 -> final 0.5 at 30; lb_gd 0.2, 0.6, 0.8 -> reaches 0.5 at 20: ratio 0.67.
-    assert "| her | 2 | 30 | 0.50 +- 0.14 | 30 | 1.00 |" in push and "| lb_gd | 1 | 30 | 0.80 +- 0.00 | 20 | 0.67 |" in push
+    # One seed has no sample std (ddof=1): the table says so rather than print 0.
+    assert "| her | 2 | 30 | 0.50 +- 0.14 | 30 | 1.00 |" in push
+    assert "| lb_gd | 1 | 30 | 0.80 +- n/a (1 seed) | 20 | 0.67 |" in push
     assert "unequal numbers of seeds: her 2, lb_gd 1" in push
     # Slide: her ends at 0.1, where it started: no "ratio 1.00" but a plain statement and the final values.
     assert "her's mean curve ends at 0.10, no better than at its first evaluation (0.10 at 10 frames)" in slide
     assert "ratio" not in slide and "1.00" not in slide
-    assert "| her | 1 | 20 | 0.10 +- 0.00 |" in slide and "| lb_gd | 1 | 20 | 0.05 +- 0.00 |" in slide
+    assert "| her | 1 | 20 | 0.10 +- n/a (1 seed) |" in slide
+    assert "| lb_gd | 1 | 20 | 0.05 +- n/a (1 seed) |" in slide
     main([str(tmp_path), "--metric", ret])  # her is found and used as the baseline
     assert "ratio to her" in capsys.readouterr().out
     for name in ("learning_curves_by_task", "learning_curves_iqm", "bound_fraction_goal", "learned_value"):

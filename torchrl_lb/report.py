@@ -118,6 +118,11 @@ def mean_curve(runs: list[Run]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return steps, values.mean(0), std
 
 
+def _mean_pm_std(mean: float, std: float, runs: int) -> str:
+    """``"mean +- std"`` for a table; one run has no sample std (``ddof=1``), so it says so instead of 0."""
+    return f"{mean:.2f} +- {std:.2f}" if runs > 1 else f"{mean:.2f} +- n/a (1 seed)"
+
+
 def _group(runs: list[Run], attribute: str) -> dict[str, list[Run]]:
     """Runs by ``attribute`` (``"method"`` or ``"task"``), sorted by its value."""
     groups: dict[str, list[Run]] = {}
@@ -155,9 +160,8 @@ def summary_table(runs: list[Run], threshold: float | None) -> str:
             middle = float(np.median(per_seed))
             median = f"{middle:.0f}" if math.isfinite(middle) else "not reached"
             median += f" ({reached}/{len(group)} seeds reach it)"
-        lines.append(
-            f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} | {reach} | {median} |"
-        )
+        final = _mean_pm_std(mean[-1], std[-1], len(group))
+        lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {final} | {reach} | {median} |")
     return "\n".join(lines)
 
 
@@ -221,7 +225,8 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
             lines += ["", "| method | seeds | frames | final (mean +- std) |", "|---|---|---|---|"]
             for method, group in sorted(methods.items()):
                 steps, mean, std = mean_curve(group)
-                lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} |")
+                final = _mean_pm_std(mean[-1], std[-1], len(group))
+                lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {final} |")
             sections.append("\n".join(lines))
             continue
         lines += [f"| method | seeds | frames | final (mean +- std) | frames to {baseline}'s final ({target:.2f}) | "
@@ -232,7 +237,8 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
             frames = _first_reach(steps, mean, target)
             reached = f"{frames:.0f}" if math.isfinite(frames) else "not reached"
             ratio = f"{frames / base_frames:.2f}" if math.isfinite(frames) else "n/a"
-            lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {mean[-1]:.2f} +- {std[-1]:.2f} | "
+            final = _mean_pm_std(mean[-1], std[-1], len(group))
+            lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {final} | "
                          f"{reached} | {ratio} |")
             longest = max(int(run.steps[-1]) for run in group)
             behind = [run for run in group if int(run.steps[-1]) < longest]
@@ -268,8 +274,8 @@ def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
                 if baseline in scores and method != baseline:
                     p, p_low, p_high = improvement_interval({task: values}, {task: scores[baseline]}, reps=reps)
                     improvement = f"{p:.2f} [{p_low:.2f}, {p_high:.2f}]"
-                spread = f"{std:.2f}" if len(values) > 1 else "n/a (1 seed)"
-                lines.append(f"| {method} | {len(values)} | {mean:.2f} +- {spread} | {point:.2f} [{low:.2f}, {high:.2f}] "
+                lines.append(f"| {method} | {len(values)} | {_mean_pm_std(mean, std, len(values))} "
+                             f"| {point:.2f} [{low:.2f}, {high:.2f}] "
                              f"| {improvement} |")
             sections.append("\n".join(lines))
     return "\n\n".join(sections)
