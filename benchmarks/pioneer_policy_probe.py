@@ -35,6 +35,12 @@ CAR_XY, CUBE_XY = slice(0, 2), slice(7, 9)  # in PioneerEnv's 12-d observation
 def load_policy(run_dir: Path):
     """The run's config and its deterministic policy with the weights (and observation statistics) of its latest
     checkpoint."""
+    cfg, algo, path = load_run(run_dir)
+    return cfg, algo.policy, path
+
+
+def load_run(run_dir: Path):
+    """The run's config and its algorithm (actor, critics, observation statistics) at its latest checkpoint."""
     cfg = OmegaConf.load(run_dir / "config.yaml")
     spec_env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, spec_env)
@@ -44,7 +50,7 @@ def load_policy(run_dir: Path):
         components["normalizer"] = algo.normalizer
     path = latest_checkpoint(checkpoint_rotation(run_dir, cfg.checkpoint.keep))
     VerifiedCheckpoint(**components).load(path)
-    return cfg, algo.policy, path
+    return cfg, algo, path
 
 
 def episode(env, policy, seed: int, max_steps: int) -> dict[str, float]:

@@ -1,5 +1,7 @@
-"""Where bounds are used: the lower-bounded TD target and its installation into TorchRL losses; and the related
+"""Where bounds are used: the lower-bounded TD target (on the optionally clamped one) and its installation into
+TorchRL losses; and the related
 multi-step estimators the paper compares against (Retrace, optimality tightening)."""
+from torchrl_lb.objectives.clipped import ClippedTDEstimator
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
 from torchrl_lb.objectives.install import SELECTING_LOSSES, SUPPORTED_LOSSES, install_estimator, lower_bound
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
@@ -7,6 +9,7 @@ from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, valu
 
 __all__ = [
     "BEHAVIOUR_LOG_PROB_KEY",
+    "ClippedTDEstimator",
     "LowerBoundedTDEstimator",
     "OptimalityTighteningEstimator",
     "RetraceEstimator",

@@ -9,17 +9,19 @@ from tensordict import NestedKey, TensorDictBase
 from torchrl.objectives.value import TD0Estimator
 
 from torchrl_lb._keys import BOUND_KIND_KEY, BOUND_KIND_NAMES, LOWER_BOUND_KEY
+from torchrl_lb.objectives.clipped import ClippedTDEstimator
 
 __all__ = ["LowerBoundedTDEstimator"]
 
 
-class LowerBoundedTDEstimator(TD0Estimator):
+class LowerBoundedTDEstimator(ClippedTDEstimator):
     """A :class:`~torchrl.objectives.value.TD0Estimator` whose target is lower bounded by a stored bound ``f``.
 
     The one-step target ``y = r + gamma * (1 - terminated) * V'`` (``gamma ** steps_to_next_obs`` on
     :class:`~torchrl.envs.MultiStepTransform` batches) becomes ``(1 - alpha) * y + alpha * max(f, y)``, with
     ``f`` read from the ``lower_bound`` key of the batch. A missing key (warned about once), or ``f = -inf``,
-    leaves ``y`` exactly unchanged. The TorchRL losses of :data:`torchrl_lb.objectives.SUPPORTED_LOSSES`
+    leaves ``y`` exactly unchanged. With ``value_min`` or ``value_max`` (:class:`ClippedTDEstimator`, the HER
+    reference's target clamp) ``y`` is the clamped target. The TorchRL losses of :data:`torchrl_lb.objectives.SUPPORTED_LOSSES`
     compute their target through :meth:`value_estimate`, so installing this estimator (see
     :func:`torchrl_lb.lower_bound`, which also handles the losses that drop the bound's key first) is all a
     loss needs.
@@ -46,6 +48,8 @@ class LowerBoundedTDEstimator(TD0Estimator):
         alpha (float): the mixing weight in ``[0, 1]``; ``1`` (default) is the plain ``max(f, y)``.
         require_bound (bool): raise, rather than warn, when a batch has no bound (set by
             :func:`torchrl_lb.lower_bound` when the buffer it is given makes bounds). Defaults to ``False``.
+        value_min, value_max (float, optional): clamp ``y`` to this range before bounding it
+            (:class:`ClippedTDEstimator`). Default to ``None``: no clamp.
         **kwargs: the other :class:`~torchrl.objectives.value.TD0Estimator` arguments.
 
     Examples:

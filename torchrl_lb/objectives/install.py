@@ -29,6 +29,7 @@ from torchrl.objectives.multiagent import QMixerLoss
 from torchrl.objectives.value import TD0Estimator
 
 from torchrl_lb._keys import BOUND_KIND_KEY, LOWER_BOUND_KEY
+from torchrl_lb.objectives.clipped import ClippedTDEstimator
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
 from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
@@ -72,8 +73,9 @@ def lower_bound(
 ) -> LossModule:
     """Installs a :class:`LowerBoundedTDEstimator` into ``loss`` and returns the loss.
 
-    The new estimator keeps the loss's discount, tensor keys and value-network wiring (the pitfalls of
-    ``make_value_estimator`` with an instance are handled here). Call it after any
+    The new estimator keeps the loss's discount, tensor keys, value-network wiring and target clamp (the range
+    of a :class:`~torchrl_lb.objectives.ClippedTDEstimator`, if the loss has one: the bound applies to the
+    clamped target); the pitfalls of ``make_value_estimator`` with an instance are handled here. Call it after any
     ``loss.make_value_estimator(gamma=...)``: that call replaces whatever estimator was installed.
 
     The losses it accepts are those of :data:`SUPPORTED_LOSSES`, each of whose critic regresses onto
@@ -118,7 +120,7 @@ def lower_bound(
     """
     _check_supported(loss)
     current = loss.value_estimator
-    if type(current) not in (TD0Estimator, LowerBoundedTDEstimator):
+    if type(current) not in (TD0Estimator, ClippedTDEstimator, LowerBoundedTDEstimator):
         raise TypeError(
             f"lower_bound bounds TD(0) targets, but {type(loss).__name__} uses {type(current).__name__}. "
             "Use loss.make_value_estimator(ValueEstimators.TD0, ...) first (n-step returns compose through "
@@ -209,20 +211,32 @@ def install_estimator(loss: LossModule, estimator_class: type[TD0Estimator], *, 
                       **kwargs) -> LossModule:
     """Replaces ``loss``'s TD(0) estimator by an ``estimator_class`` (a :class:`TD0Estimator` subclass) built with
     ``kwargs``, keeping the discount, the value-network wiring, the settings and the tensor keys of the one it
-    replaces (the pitfalls of ``make_value_estimator`` with an instance, REFERENCE section 2). ``keys`` sets the
-    new estimator's extra keys."""
+    replaces (the pitfalls of ``make_value_estimator`` with an instance, REFERENCE section 2), and its target
+    clamp (:class:`~torchrl_lb.objectives.ClippedTDEstimator`) if ``estimator_class`` is one. An
+    ``estimator_class`` that cannot clamp its target does not replace one that clamps: it would drop the clamp
+    silently. ``keys`` sets the new estimator's extra keys; ``kwargs`` override what is kept."""
     current = loss.value_estimator
-    if type(current) is not TD0Estimator and not isinstance(current, estimator_class):
+    if type(current) not in (TD0Estimator, ClippedTDEstimator) and not isinstance(current, estimator_class):
         raise TypeError(
             f"{estimator_class.__name__} replaces a TD(0) estimator, but {type(loss).__name__} uses "
             f"{type(current).__name__}. Use loss.make_value_estimator(ValueEstimators.TD0, ...) first."
         )
+    kept = {}
+    if isinstance(current, ClippedTDEstimator):
+        if issubclass(estimator_class, ClippedTDEstimator):
+            kept = {"value_min": current.value_min, "value_max": current.value_max}
+        elif current.clips:
+            raise TypeError(
+                f"{type(loss).__name__}'s target is clamped to [{current.value_min}, {current.value_max}] "
+                f"(ClippedTDEstimator), which {estimator_class.__name__} does not do: installing it would drop "
+                "the clamp. Build the loss without the clamp to use this estimator."
+            )
     estimator = estimator_class(
         gamma=float(current.gamma),
         value_network=current.value_network,
         device=current.gamma.device,
         **{name: getattr(current, name) for name in _ESTIMATOR_SETTINGS},
-        **kwargs,
+        **{**kept, **kwargs},
     )
     estimator.set_keys(**{**asdict(current.tensor_keys), **(keys or {})})
     loss.make_value_estimator(estimator)

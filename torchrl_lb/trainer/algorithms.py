@@ -41,6 +41,7 @@ from torchrl.objectives import (
 from torchrl.objectives.utils import TargetNetUpdater
 
 from torchrl_lb._keys import STORED_ACTION_KEY
+from torchrl_lb.objectives import ClippedTDEstimator, install_estimator
 from torchrl_lb.trainer.envs import is_discrete
 from torchrl_lb.trainer.config import (AlgoConfig, CrossQConfig, DDPGConfig, DiscreteSACConfig, DQNConfig, REDQConfig,
                                       SACConfig, TD3Config)
@@ -148,6 +149,15 @@ def objective(losses: dict[str, torch.Tensor], *, actor_step: bool = True) -> to
                if (key.startswith("loss_") or key == "loss") and (actor_step or key not in ACTOR_TERMS))
 
 
+def make_td0_estimator(loss: LossModule, cfg: AlgoConfig) -> None:
+    """Gives ``loss`` TorchRL's TD(0) estimator at the algorithm's discount; with ``algo.target_range``, a
+    :class:`~torchrl_lb.objectives.ClippedTDEstimator` clamping the target to it (HER's ``clip_return``)."""
+    loss.make_value_estimator(gamma=cfg.gamma)
+    if cfg.target_range is not None:
+        low, high = cfg.target_range
+        install_estimator(loss, ClippedTDEstimator, value_min=low, value_max=high)
+
+
 def stored_action(batch: TensorDictBase) -> torch.Tensor:
     """The action the batch's rows took (:data:`~torchrl_lb._keys.STORED_ACTION_KEY` if the buffer copied it)."""
     action = batch.get(STORED_ACTION_KEY, None)
@@ -208,7 +218,7 @@ def _dqn(cfg: DQNConfig, env: EnvBase) -> Algorithm:
     )
     loss = DQNLoss(actor, action_space=env.action_spec, delay_value=True, double_dqn=cfg.double_dqn,
                    loss_function=cfg.loss_function)
-    loss.make_value_estimator(gamma=cfg.gamma)
+    make_td0_estimator(loss, cfg)
     return Algorithm(
         loss=loss,
         policy=actor,
@@ -253,7 +263,7 @@ def _soft_update(cfg: AlgoConfig, loss: LossModule) -> SoftUpdate:
 
 
 def _deterministic_algorithm(cfg: DDPGConfig, env: EnvBase, loss: LossModule, actor, inputs: _Inputs) -> Algorithm:
-    loss.make_value_estimator(gamma=cfg.gamma)
+    make_td0_estimator(loss, cfg)
     exploration, anneal = _exploration(cfg, env, actor)
     high = env.action_spec.space.high
     extra_losses = {}
@@ -362,7 +372,7 @@ def _sac_family_kwargs(cfg: SACConfig, env: EnvBase) -> dict:
 
 def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor, exploration, inputs: _Inputs,
                           target_updater: TargetNetUpdater | None) -> Algorithm:
-    loss.make_value_estimator(gamma=cfg.gamma)
+    make_td0_estimator(loss, cfg)
     return Algorithm(loss, actor, exploration, target_updater, _no_anneal, normalizer=inputs.norm,
                      action_spec=env.action_spec)
 
@@ -438,7 +448,7 @@ def _discrete_sac(cfg: DiscreteSACConfig, env: EnvBase) -> Algorithm:
         target_entropy_weight=cfg.target_entropy_weight, target_entropy=_target_entropy(cfg, num_actions),
         loss_function=cfg.loss_function,
     )
-    loss.make_value_estimator(gamma=cfg.gamma)
+    make_td0_estimator(loss, cfg)
     return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm,
                      action_spec=env.action_spec)
 

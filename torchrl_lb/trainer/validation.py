@@ -163,6 +163,13 @@ def _check_combinations(cfg: DictConfig) -> None:
     if cfg.total_frames <= algo.init_random_frames:
         raise ValueError(f"total_frames ({cfg.total_frames}) must exceed algo.init_random_frames "
                          f"({algo.init_random_frames}): no update would ever run.")
+    target_range = OmegaConf.select(cfg, "algo.target_range", default=None)
+    if target_range is not None:
+        low_high = list(target_range)
+        if (len(low_high) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                                      for v in low_high) or not low_high[0] < low_high[1]):
+            raise ValueError(f"algo.target_range must be [low, high], two finite numbers with low < high, or null; "
+                             f"got {low_high!r}.")
     if cfg.buffer.storage not in ("tensor", "memmap"):
         raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {cfg.buffer.storage!r}.")
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import torch
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.data import Bounded, SliceSampler, TensorDictReplayBuffer
 from torchrl.data.replay_buffers import Storage
@@ -57,6 +57,9 @@ class Sequences(Method):
     slice_len: int = 3
 
     def check(self, cfg: DictConfig) -> None:
+        if OmegaConf.select(cfg, "algo.target_range", default=None) is not None:
+            raise ValueError(f"method={self.name} replaces the TD(0) target by a multi-step one, which does not clamp "
+                             "to algo.target_range: set algo.target_range=null with it.")
         if not 1 <= self.slice_len <= cfg.algo.batch_size:
             raise ValueError(f"method.slice_len must be in [1, algo.batch_size={cfg.algo.batch_size}], "
                              f"got {self.slice_len}.")
