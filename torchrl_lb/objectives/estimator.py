@@ -21,10 +21,10 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
     :class:`~torchrl.envs.MultiStepTransform` batches) becomes ``(1 - alpha) * y + alpha * max(f, y)``, with
     ``f`` read from the ``lower_bound`` key of the batch. A missing key (warned about once), or ``f = -inf``,
     leaves ``y`` exactly unchanged. With ``value_min`` or ``value_max`` (:class:`ClippedTDEstimator`, the HER
-    reference's target clamp) ``y`` is the clamped target. The TorchRL losses of :data:`torchrl_lb.objectives.SUPPORTED_LOSSES`
-    compute their target through :meth:`value_estimate`, so installing this estimator (see
-    :func:`torchrl_lb.lower_bound`, which also handles the losses that drop the bound's key first) is all a
-    loss needs.
+    reference's target clamp) ``y`` is the clamped target. The TorchRL losses of
+    :data:`torchrl_lb.objectives.SUPPORTED_LOSSES` compute their target through :meth:`value_estimate`, so
+    installing this estimator (see :func:`torchrl_lb.lower_bound`, which also handles the losses that drop the
+    bound's key first) is all a loss needs.
 
     The bound must have the target's shape (the reward's), up to one trailing singleton dim: one bound per
     target entry. Any other shape raises rather than broadcasts (a per-agent bound against a team's mixed

@@ -69,7 +69,7 @@ class AlgoConfig:
     loss_function: str = "l2"
     max_grad_norm: Optional[float] = None  # clip the gradient's global norm before each step (SB3's DQN: 10)
     # Clamp the TD target to [low, high], the range the values lie in (ClippedTDEstimator): HER's DDPG clamps to
-    # [-1 / (1 - gamma), 0] for -1/0 rewards (its clip_return). null: no clamp. The bounds apply to the clamped target.
+    # [-1 / (1 - gamma), 0] for -1/0 rewards (its clip_return). null: no clamp. Bounds apply to the clamped target.
     target_range: Optional[List[float]] = None
     target_update_every: int = 1  # soft target update every this many gradient updates (HER's DDPG: 40)
     # The actor's terms (its loss, the entropy temperature's, an action penalty) join every this many updates; the
