@@ -4,7 +4,10 @@ Two settings from the paper: DDPG on Fetch (batch 5000, 3x256 MLPs, 31-d observa
 and discrete SAC on Atari (batch 250, Nature-DQN conv net on 4x84x84 frames). Both losses see the same
 batch, bound key included (the stock estimator ignores it), and start from the same weights.
 
-    python benchmarks/bench_estimator.py [--repeats N]
+    python benchmarks/bench_estimator.py [--repeats N] [--estimate-only]
+
+The last rows time ``value_estimate`` alone on the DDPG batch: the lower-bounded estimator's, and the target
+clamp's (``ClippedTDEstimator``, the HER reference's ``clip_return``), against TorchRL's ``TD0Estimator``.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ from torchrl.modules import MLP, OneHotCategorical, ProbabilisticActor, ValueOpe
 from torchrl.objectives import DDPGLoss, DiscreteSACLoss
 
 from torchrl_lb import LOWER_BOUND_KEY, lower_bound
+from torchrl_lb.objectives import ClippedTDEstimator, install_estimator
 
 
 def ddpg_case(batch: int = 5000, obs: int = 31, act: int = 4):
@@ -127,16 +131,18 @@ def discrete_sac_case(batch: int = 250, actions: int = 6):
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=100)
+    parser.add_argument("--estimate-only", action="store_true", help="only the value_estimate rows")
     args = parser.parse_args(argv)
     print(
         "| setting | stock TD0 (ms/update, median) | lower-bounded (ms/update, median) | ratio (median of pairs) "
         "| A/A control ratio |"
     )
     print("|---|---|---|---|---|")
-    for name, case, repeats in (
+    cases = () if args.estimate_only else (
         ("DDPG critic update, batch 5000, 3x256 MLP", ddpg_case, args.repeats),
         ("discrete SAC update, batch 250, Nature-DQN conv", discrete_sac_case, max(5, args.repeats // 3)),
-    ):
+    )
+    for name, case, repeats in cases:
         # Three identical losses built from one seed; the third is lower-bounded. "stock again" is an A/A
         # control: its ratio to "stock" shows the noise floor of the measurement.
         losses = {}
@@ -158,20 +164,26 @@ def main(argv: list[str] | None = None) -> None:
     stock, _, _ = ddpg_case()
     torch.manual_seed(0)
     bounded = lower_bound(ddpg_case()[0])
+    torch.manual_seed(0)
+    clamped = install_estimator(ddpg_case()[0], ClippedTDEstimator, value_min=-50.0, value_max=0.0)
     data = _estimator_batch()
     next_value = torch.randn(len(data), 1)
     times = interleaved_times(
         {
             "stock": lambda: stock.value_estimator.value_estimate(data, next_value=next_value),
             "bounded": lambda: bounded.value_estimator.value_estimate(data, next_value=next_value),
+            "clamped": lambda: clamped.value_estimator.value_estimate(data, next_value=next_value),
         },
         repeats=1000,
     )
-    extra = statistics.median(times["bounded"]) - statistics.median(times["stock"])
-    print(
-        f"| value_estimate alone, batch 5000 | {statistics.median(times['stock']) * 1e6:.0f} us | "
-        f"{statistics.median(times['bounded']) * 1e6:.0f} us | +{extra * 1e6:.0f} us per update | |"
-    )
+    for label, name in (("bounded", "value_estimate alone, batch 5000"),
+                        ("clamped", "value_estimate alone, clamped to [-50, 0] (ClippedTDEstimator), batch 5000")):
+        extra = statistics.median(times[label]) - statistics.median(times["stock"])
+        print(
+            f"| {name} | {statistics.median(times['stock']) * 1e6:.0f} us | "
+            f"{statistics.median(times[label]) * 1e6:.0f} us | {extra * 1e6:+.0f} us per update "
+            f"(ratio {paired_ratio(times, label, 'stock'):.2f}) | |"
+        )
 
 
 if __name__ == "__main__":
