@@ -1,0 +1,7 @@
+env:
+  name: MountainCarContinuous-v0
+algo:
+  name: redq
+method:
+  name: lb_dr
+seed: 0

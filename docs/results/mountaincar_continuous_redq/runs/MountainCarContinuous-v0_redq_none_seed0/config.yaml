@@ -1,0 +1,7 @@
+env:
+  name: MountainCarContinuous-v0
+algo:
+  name: redq
+method:
+  name: none
+seed: 0
