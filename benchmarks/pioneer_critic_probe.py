@@ -20,17 +20,18 @@ from pathlib import Path
 
 import torch
 from torchrl.envs import ExplorationType, set_exploration_type
+from torchrl.objectives.value.functional import reward2go
 
 from pioneer_policy_probe import load_run
 from torchrl_lb.trainer.envs import env_factory
 
 
 def returns_to_go(reward: torch.Tensor, gamma: float) -> torch.Tensor:
-    """Discounted sum of the rewards from each step to the end of the episode: ``[T]`` -> ``[T]``."""
-    steps = torch.arange(reward.shape[0], dtype=reward.dtype)
-    discount = gamma**steps
-    tail = torch.flip(torch.cumsum(torch.flip(reward * discount, [0]), 0), [0])
-    return tail / discount
+    """Discounted sum of the rewards from each step to the end of one episode, ``[T]`` -> ``[T]`` (TorchRL's
+    ``reward2go``)."""
+    done = torch.zeros(reward.shape[0], 1, dtype=torch.bool)
+    done[-1] = True
+    return reward2go(reward.unsqueeze(-1), done, gamma, time_dim=-2).squeeze(-1)
 
 
 def episodes(env, policy, seeds: list[int], max_steps: int) -> list:
@@ -62,14 +63,14 @@ def main(argv: list[str] | None = None) -> None:
     for policy_name, (_, policy_algo, _) in runs:
         rollouts = episodes(env, policy_algo.policy, seeds, cfg.eval.max_steps)
         success = [bool(r["next", "is_success"].any()) for r in rollouts]
-        true_s0 = torch.tensor([float(returns_to_go(r["next", "reward"].reshape(-1), gamma)[0]) if ok else floor
-                                for r, ok in zip(rollouts, success)])
+        returns = [returns_to_go(r["next", "reward"].reshape(-1), gamma) for r in rollouts]
+        true_s0 = torch.tensor([float(g[0]) if ok else floor for g, ok in zip(returns, success)])
         for critic_name, (_, critic_algo, path) in runs:
-            q_s0 = torch.stack([critic_algo.q_value(r[:1])[0] for r in rollouts])
-            gaps = [critic_algo.q_value(r) - returns_to_go(r["next", "reward"].reshape(-1), gamma)
-                    for r, ok in zip(rollouts, success) if ok]
+            values = [critic_algo.q_value(r) for r in rollouts]  # Q(s_t, a_t) along each episode
+            q_s0 = torch.stack([q[0] for q in values])
+            gaps = [q - g for q, g, ok in zip(values, returns, success) if ok]
             gap_successes = float(torch.cat(gaps).mean()) if gaps else float("nan")
-            below = float(torch.cat([critic_algo.q_value(r) < floor for r in rollouts]).float().mean())
+            below = float((torch.cat(values) < floor).float().mean())
             print(f"| {policy_name} | {sum(success) / len(success):.2f} | {float(true_s0.mean()):.1f} | "
                   f"{critic_name} | {path.name} | {float(q_s0.mean()):.1f} | {float((q_s0 - true_s0).mean()):+.1f} "
                   f"| {gap_successes:+.1f} | {below:.2f} |")
