@@ -6,6 +6,7 @@ as TorchRL's sota scripts compile theirs ("compiled_update"). Each case is 40 up
 networks and buffer; the cases alternate in one process, one thread; ratio = case / stock per round, median.
 
     python benchmarks/bench_update_path.py [--repeats N] [--cases stock,no_vmap,compiled,compiled_update]
+    python benchmarks/bench_update_path.py --profile   # where the stock update's time goes (TorchRL's profiler)
 """
 from __future__ import annotations
 
@@ -80,12 +81,27 @@ def compiled_update_steps(algo, rb, extra: dict, optimizer: torch.optim.Optimize
     return updates
 
 
+def profile_stock() -> None:
+    """Prints the operators of 40 stock updates (after two warm-up rounds) by their own CPU time."""
+    from torch.profiler import ProfilerActivity, profile
+
+    updates = make_case("stock")
+    updates(), updates()
+    with profile(activities=[ProfilerActivity.CPU]) as profiler:
+        updates()
+    print(profiler.key_averages().table(sort_by="self_cpu_time_total", row_limit=25))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=8)
     parser.add_argument("--cases", default="stock,no_vmap,compiled")
+    parser.add_argument("--profile", action="store_true", help="profile 40 stock updates instead, by operator")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.profile:
+        profile_stock()
+        return
     names = args.cases.split(",")
     if names[0] != "stock":
         raise SystemExit("--cases must start with stock, the reference of the ratios")
