@@ -1,0 +1,44 @@
+"""benchmarks/run_tables.py: its cells against values worked out by hand from small logged CSVs, including a step
+logged twice (a resumed run), a run that stopped early, and a diagnostic the run did not log."""
+from __future__ import annotations
+
+import sys
+
+from trainer_configs import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import run_tables  # noqa: E402
+
+
+def _write(run_dir, name, rows):
+    path = run_dir / "logs" / "scalars" / f"{name}.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("".join(f"{step},{value}\n" for step, value in rows))
+
+
+def test_cells_match_the_logged_values(tmp_path):
+    full, short = tmp_path / "full", tmp_path / "short"
+    _write(full, "eval/success_rate", [(100, 0.1), (200, 0.2), (200, 0.4), (300, 0.5)])  # 200 logged twice
+    _write(full, "lower_bound/frac_goal_bound_higher", [(50, 0.01), (100, 0.03), (150, 0.02), (300, 0.04)])
+    _write(full, "train/q_value", [(90, -1.0), (190, -2.0), (300, -3.0)])
+    _write(short, "eval/success_rate", [(100, 0.3)])
+    _write(short, "train/q_value", [(100, -5.0)])
+
+    assert run_tables.read_scalar(full, "eval/success_rate") == {100: 0.1, 200: 0.4, 300: 0.5}
+    assert run_tables.read_scalar(full, "not/logged") == {}
+    series = run_tables.read_scalar(full, "train/q_value")
+    assert run_tables.at_or_before(series, 200) == -2.0  # the last value at or before 200
+    assert run_tables.at_or_before(series, 400) is None  # past the run's end (its last row is at 300)
+    goal = run_tables.read_scalar(full, "lower_bound/frac_goal_bound_higher")
+    assert abs(run_tables.window_mean(goal, 0, 100) - 0.02) < 1e-12  # (0, 100]: 0.01 and 0.03
+    assert run_tables.window_mean(goal, 150, 200) is None
+
+    text = run_tables.tables([full, short], [100, 200, 300], metric="eval/success_rate",
+                             diagnostics=["lower_bound/frac_goal_bound_higher"], window=100)
+    lines = text.splitlines()
+    assert "| full | 0.10 | 0.40 | 0.50 | 0.333 (3) |" in lines
+    assert "| short | 0.30 |  |  | 0.300 (1) |" in lines  # stopped at 100: no later cells
+    assert "| full | 2.00 | 2.00 | 4.00 |" in lines  # window means in percent: (0.01+0.03)/2, 0.02, 0.04
+    assert not any(line.startswith("| short | ") and line.count("|") == 4 for line in lines)  # no diagnostic row
+    assert "| full | -1.0 | -2.0 | -3.0 |" in lines
+    assert "| short | -5.0 |  |  |" in lines
