@@ -2,11 +2,12 @@
 for issue 15: TorchRL's ``TD3Loss`` as the trainer builds it ("stock"), the same loss with ``deactivate_vmap=True``
 (a plain loop over the two critics instead of ``torch.vmap``), the stock loss's forward under ``torch.compile``
 ("compiled"), and the whole update but the sampling (loss, extra terms, backward, Adam step) under ``torch.compile``
-as TorchRL's sota scripts compile theirs ("compiled_update"). Each case is 40 updates (one collector batch's worth: sample, loss, backward, Adam step) on its own copy of the
-networks and buffer; the cases alternate in one process, one thread; ratio = case / stock per round, median.
+as TorchRL's sota scripts compile theirs ("compiled_update"). Each case is 40 updates (one collector batch's worth:
+sample, loss, backward, Adam step) on its own copy of the networks and buffer; the cases alternate in one process,
+one thread; ratio = case / stock per round, median.
 
     python benchmarks/bench_update_path.py [--repeats N] [--cases stock,no_vmap,compiled,compiled_update]
-    python benchmarks/bench_update_path.py --profile   # where the stock update's time goes (TorchRL's profiler)
+    python benchmarks/bench_update_path.py --profile   # where the stock update's time goes (PyTorch's profiler)
 """
 from __future__ import annotations
 
@@ -56,29 +57,8 @@ def make_case(name: str):
     extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
     fill_randomly(make, algo, method, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
-    if name == "compiled_update":
-        return compiled_update_steps(algo, rb, extra, optimizer, UPDATES)
     loss = torch.compile(algo.loss) if name == "compiled" else algo.loss
-    return update_steps(loss, algo, rb, extra, optimizer, UPDATES)
-
-
-def compiled_update_steps(algo, rb, extra: dict, optimizer: torch.optim.Optimizer, count: int):
-    """``update_steps`` with one update (all of it but ``rb.sample()``) under ``torch.compile``."""
-
-    @torch.compile
-    def update(batch) -> None:
-        losses = algo.loss(batch)
-        for key, term in extra.items():
-            losses[key] = term(batch)
-        optimizer.zero_grad(set_to_none=True)
-        algo.backward(losses)
-        optimizer.step()
-
-    def updates() -> None:
-        for _ in range(count):
-            update(rb.sample())
-
-    return updates
+    return update_steps(loss, algo, rb, extra, optimizer, UPDATES, compile_update=name == "compiled_update")
 
 
 def profile_stock() -> None:

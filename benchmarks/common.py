@@ -109,18 +109,22 @@ def fill_randomly(make_env: Callable, algo, method, rb, frames: int = 2000) -> N
 
 
 def update_steps(loss: Callable, algo, rb, extra: dict, optimizer: torch.optim.Optimizer,
-                 count: int) -> Callable[[], None]:
+                 count: int, *, compile_update: bool = False) -> Callable[[], None]:
     """A closure doing ``count`` of the trainer's updates: sample, ``loss`` and the ``extra`` terms, backward,
-    optimiser step."""
+    optimiser step; with ``compile_update``, all of each update but the sampling under ``torch.compile``."""
+
+    def update(batch) -> None:
+        losses = loss(batch)
+        for key, term in extra.items():
+            losses[key] = term(batch)
+        optimizer.zero_grad(set_to_none=True)
+        algo.backward(losses)
+        optimizer.step()
+
+    step = torch.compile(update) if compile_update else update
 
     def updates() -> None:
         for _ in range(count):
-            batch = rb.sample()
-            losses = loss(batch)
-            for key, term in extra.items():
-                losses[key] = term(batch)
-            optimizer.zero_grad(set_to_none=True)
-            algo.backward(losses)
-            optimizer.step()
+            step(rb.sample())
 
     return updates
