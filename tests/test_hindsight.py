@@ -339,6 +339,31 @@ def test_a_reused_trajectory_id_after_a_reset_starts_a_new_episode():
     assert check_relabelled(rb.sample(), sim, rb, tight=False, goal_bound=True) == 64
 
 
+def test_layout_follows_arrival_not_the_values_of_the_trajectory_ids():
+    """TorchRL's multi-process collectors hand out trajectory ids in whatever order their workers ask: the same
+    rows with the ids renumbered in reverse must be stored in the same slots, so that runs are reproducible."""
+    sim = GoalTaskSimulation(3, limit=6, seed=15)
+    batches = [sim.batch(4) for _ in range(5)]
+    layouts = []
+    for renumber in (lambda ids: ids, lambda ids: 1_000 - ids):
+        rb = make_buffer(goal_bound=True)
+        for batch in batches:
+            batch = batch.clone()
+            batch["collector", "traj_ids"] = renumber(batch["collector", "traj_ids"])
+            rb.extend(batch)
+        rb.end_episodes()
+        stored = rb[:]
+        layouts.append((stored["row_id"], stored[("_hindsight", "step")], stored[("_hindsight", "episode")]))
+    assert len(layouts[0][0]) == len(sim.rows)
+    for got, expected in zip(layouts[1], layouts[0]):
+        assert torch.equal(got, expected)
+    # and each trajectory in consecutive slots, in time order
+    row_ids = layouts[0][0].tolist()
+    for traj_rows in ([row["id"] for row in sim.rows if row["traj"] == traj] for traj in {r["traj"] for r in sim.rows}):
+        positions = [row_ids.index(row_id) for row_id in traj_rows]
+        assert positions == list(range(positions[0], positions[0] + len(positions)))
+
+
 def test_state_dict_round_trip_keeps_pending_rows_and_episode_count():
     sim = GoalTaskSimulation(2, limit=8, seed=14)
     rb = make_buffer(goal_bound=True)

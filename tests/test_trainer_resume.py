@@ -137,3 +137,13 @@ def test_lr_schedule_resumes_exactly(tmp_path):
     run = [*RUN[:3], *SMOKE[1:], "total_frames=1500", "algo.updates_per_batch=3", "algo.lr_end=1e-5",
            "checkpoint.every_frames=500", "checkpoint.keep=100", "eval.every_frames=500"]
     assert "train/lr" in _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
+
+
+def test_pioneer_bundle_resumes_exactly_with_two_worker_processes(tmp_path):
+    """The goal-task bundles collect with 2 worker processes (multi_sync): resuming TD3 + lb-DR+GD on Pioneer
+    Push from its first checkpoint logs what the uninterrupted run logged, as the single-process runs do."""
+    run = ["experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd", *SMOKE[1:], "total_frames=1500",
+           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    assert config(*run).collector.kind == "multi_sync" and config(*run).collector.num_workers == 2
+    expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
+    assert "lower_bound/frac_goal_bound_higher" in expected

@@ -241,9 +241,12 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
     def _write_episodes(self, rows: TensorDictBase, update_priority: bool | None = None) -> torch.Tensor:
         if rows.shape[0] == 0:
             return torch.zeros(0, dtype=torch.long)
-        traj = rows[self.traj_key].reshape(-1)
-        traj, order = torch.sort(traj, stable=True)  # trajectories contiguous, each in arrival (= time) order
+        # Trajectories contiguous, each in arrival (= time) order, and ordered by their first row: the layout
+        # follows the order rows arrived in, not the ids' values, which TorchRL's multi-process collectors hand
+        # out in whatever order their workers ask (a sort by id made those runs irreproducible).
+        order = torch.sort(_first_row_of_trajectory(rows[self.traj_key].reshape(-1)), stable=True).indices
         rows = rows[order]
+        traj = rows[self.traj_key].reshape(-1)
         # An episode starts where the trajectory id changes, after a done row, or at an InitTracker reset.
         first = torch.ones_like(traj, dtype=torch.bool)
         first[1:] = (traj[1:] != traj[:-1]) | rows[self.done_key].reshape(-1)[:-1]
@@ -482,6 +485,14 @@ class _RelabelCollate(_BufferHook):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(collate_fn={self.collate_fn!r})"
+
+
+def _first_row_of_trajectory(traj: torch.Tensor) -> torch.Tensor:
+    """For each row, the position of the first row with its trajectory id."""
+    _, traj_of_row = torch.unique(traj, return_inverse=True)
+    position = torch.arange(traj.numel())
+    first = torch.full((int(traj_of_row.max()) + 1,), traj.numel()).scatter_reduce(0, traj_of_row, position, "amin")
+    return first[traj_of_row]
 
 
 def _last_before_reset(traj_of_row: torch.Tensor, init: torch.Tensor) -> torch.Tensor:
