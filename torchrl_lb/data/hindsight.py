@@ -489,9 +489,9 @@ class _RelabelCollate(_BufferHook):
 
 def _first_row_of_trajectory(traj: torch.Tensor) -> torch.Tensor:
     """For each row, the position of the first row with its trajectory id."""
-    _, traj_of_row = torch.unique(traj, return_inverse=True)
+    trajs, traj_of_row = torch.unique(traj, return_inverse=True)
     position = torch.arange(traj.numel())
-    first = torch.full((int(traj_of_row.max()) + 1,), traj.numel()).scatter_reduce(0, traj_of_row, position, "amin")
+    first = torch.full((trajs.numel(),), traj.numel()).scatter_reduce(0, traj_of_row, position, "amin")
     return first[traj_of_row]
 
 
