@@ -145,3 +145,20 @@ def test_without_fragmented_the_chunks_were_the_trajectories():
 def test_sequence_sampler_refuses_a_bad_slice_length():
     with pytest.raises(ValueError, match="slice_len"):
         sequence_sampler(0)
+
+
+def test_which_slices_a_seed_draws_follows_the_values_of_the_trajectory_ids():
+    """Why the sub-trajectory methods do not repeat themselves with worker processes (BENCHMARKS.md): the sampler
+    packs the rows sorted by trajectory id, so the same stored rows under ids that TorchRL's multi-process
+    collectors handed out in another order give other samples under one seed. (If TorchRL ever packs by position
+    instead, this fails, and those runs may repeat: update BENCHMARKS.md and README.md.)"""
+    def draw(ids: list[int]) -> list[float]:
+        rb = TensorDictReplayBuffer(storage=LazyTensorStorage(16), batch_size=6, sampler=sequence_sampler(3))
+        rb.extend(TensorDict({"row": torch.arange(10.0), ("collector", "traj_ids"): torch.tensor(ids),
+                              "step_count": torch.tensor([0, 1, 2, 3, 4] * 2)}, [10]))
+        torch.manual_seed(0)
+        return rb.sample()["row"].tolist()
+
+    first, swapped = draw([7] * 5 + [8] * 5), draw([8] * 5 + [7] * 5)
+    assert sorted(first) == sorted(swapped)  # the same slices of the same two trajectories, ...
+    assert first != swapped  # ... drawn in the other order
