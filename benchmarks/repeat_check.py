@@ -1,15 +1,20 @@
 """Does a config repeat itself? Runs ``sota-implementations/train.py`` twice with the same overrides and names
-every logged series (wall-clock rates aside) whose values differ, with the first frames where they do.
+every logged series (wall-clock rates aside) whose values differ, with the first frames where they do. With
+``--trees A B`` it runs once in each of two source trees (checkouts of two commits) instead: does a change
+leave a config's logs as they were?
 
     python benchmarks/repeat_check.py experiment=fetch_ddpg_cpu env=fetch_push method=td_lambda
     python benchmarks/repeat_check.py experiment=fetch_ddpg_cpu env=fetch_push method=td_lambda \\
         collector=single collector.num_envs=2
+    python benchmarks/repeat_check.py --trees ../old-checkout . experiment=pioneer_td3_cpu env=pioneer_push \\
+        method=lb_dr_gd
 
 The overrides come after a short default budget (``SHORT``), so any of its keys can be overridden. Exit status 1
 when the two runs differ.
 """
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tempfile
@@ -42,13 +47,17 @@ def differences(first: dict[str, dict[int, str]], second: dict[str, dict[int, st
     return out
 
 
-def main(overrides: list[str]) -> int:
+def main(args: list[str]) -> int:
+    trees = [ROOT, ROOT]
+    if args[:1] == ["--trees"]:
+        trees, args = [Path(tree).resolve() for tree in args[1:3]], args[3:]
     with tempfile.TemporaryDirectory() as tmp:
         logs = []
-        for k in range(2):
+        for k, tree in enumerate(trees):
             run_dir = Path(tmp) / str(k)
-            subprocess.run([sys.executable, str(ROOT / "sota-implementations" / "train.py"), *SHORT, *overrides,
-                            f"hydra.run.dir={run_dir}"], check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+            env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])}
+            subprocess.run([sys.executable, str(tree / "sota-implementations" / "train.py"), *SHORT, *args,
+                            f"hydra.run.dir={run_dir}"], check=True, cwd=tree, env=env, stdout=subprocess.DEVNULL)
             logs.append(logged_series(run_dir))
     diff = differences(*logs)
     for name, steps in diff.items():

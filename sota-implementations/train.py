@@ -21,7 +21,7 @@ from torchrl.checkpoint import GlobalRNGState
 from tqdm import tqdm
 
 from torchrl_lb.trainer.algorithms import build_algorithm
-from torchrl_lb.trainer.builders import make_collector, make_logger, reset_envs, seed_everything
+from torchrl_lb.trainer.builders import make_collector, make_logger, reset_envs, seed_everything, trajectory_numbering
 from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, checkpoint_rotation, load_components, restore, run_config
 from torchrl_lb.trainer.config import register_configs
 from torchrl_lb.trainer.envs import env_factory
@@ -73,13 +73,16 @@ def main(cfg: DictConfig) -> dict[str, float]:
 
     eval_env = env_factory(cfg.env, evaluation=True)()
     policy = eval_policy(cfg.eval, algo, eval_env)
+    traj_ids = trajectory_numbering(cfg.collector)  # worker processes: ids in arrival order, not the workers' race
     collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
                                total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
-                               seed=cfg.seed, frames_done=counters["frames"])
+                               seed=cfg.seed, frames_done=counters["frames"], postproc=traj_ids)
     checkpoint.register("collector", collector).register("rng", GlobalRNGState())
+    if traj_ids is not None:
+        checkpoint.register("traj_ids", traj_ids)
     if resume_from is not None:
-        # its frame counters and trajectory-id pool: new trajectories get ids that no stored row has
-        load_components(checkpoint, resume_from, ["collector"])
+        # its frame counters and trajectory-id pool (and their numbering): new trajectories get ids no row has
+        load_components(checkpoint, resume_from, ["collector"] + (["traj_ids"] if traj_ids is not None else []))
     logger = make_logger(cfg.logger, run_dir)
     if resume_from is not None:
         load_components(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws numbers

@@ -12,9 +12,10 @@ from tensordict import TensorDict
 from torchrl.checkpoint import CheckpointError
 from trainer_configs import SMOKE, config, train
 
+from torchrl_lb.collectors import ArrivalOrderTrajIds
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.builders import make_collector
-from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, config_differences
+from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, config_differences, load_components
 from torchrl_lb.trainer.envs import env_factory
 
 RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=1000", "checkpoint.every_frames=300"]
@@ -160,3 +161,24 @@ def test_collector_state_restores_the_trajectory_id_pool(tmp_path):
     assert int(ids_of(fresh, 2).min()) <= int(stored.max())  # what the restored pool prevents
     resumed.shutdown()
     fresh.shutdown()
+
+
+def test_a_checkpoint_without_a_component_the_run_needs_is_refused_by_name(tmp_path):
+    """A checkpoint written before a component existed (the trajectory-id numbering of worker-process runs)
+    cannot resume a run that needs it: refused, naming it, instead of resumed with stored ids that the new
+    numbering would hand out again."""
+    path = VerifiedCheckpoint(policy=torch.nn.Linear(2, 1)).save(tmp_path / "checkpoint")
+    checkpoint = VerifiedCheckpoint(policy=torch.nn.Linear(2, 1)).register("traj_ids", ArrivalOrderTrajIds())
+    with pytest.raises(CheckpointError, match="has no 'traj_ids': it was written by an older version"):
+        load_components(checkpoint, path, ["policy", "traj_ids"])
+    load_components(checkpoint, path, ["policy"])
+
+
+def test_the_trajectory_numbering_round_trips_through_a_checkpoint(tmp_path):
+    numbering = ArrivalOrderTrajIds()
+    numbering(TensorDict({("collector", "traj_ids"): torch.tensor([[4, 4], [9, 9]]),
+                          ("next", "done"): torch.tensor([[[False], [False]], [[False], [True]]])}, [2, 2]))
+    path = VerifiedCheckpoint(traj_ids=numbering).save(tmp_path / "checkpoint")
+    restored = ArrivalOrderTrajIds()
+    VerifiedCheckpoint(traj_ids=restored).load(path)
+    assert restored.next_id == 2 and restored.open_raw.tolist() == [4] and restored.open_new.tolist() == [0]

@@ -147,3 +147,15 @@ def test_pioneer_bundle_resumes_exactly_with_two_worker_processes(tmp_path):
     assert config(*run).collector.kind == "multi_sync" and config(*run).collector.num_workers == 2
     expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
     assert "lower_bound/frac_goal_bound_higher" in expected
+
+
+def test_sub_trajectory_method_resumes_exactly_with_two_worker_processes(tmp_path):
+    """td_lambda samples whole slices with TorchRL's SliceSampler, which packs the rows by trajectory id; with
+    2 worker processes the ids are renumbered in arrival order (ArrivalOrderTrajIds, checkpointed), so resuming
+    from the first checkpoint logs what the uninterrupted run logged. (With the pool's racy ids, two equal runs
+    of this config differed from frame 600 on: BENCHMARKS.md.)"""
+    run = ["experiment=fetch_ddpg_cpu", "env=fetch_push", "method=td_lambda", *SMOKE[1:], "total_frames=1500",
+           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    assert config(*run).collector.kind == "multi_sync" and config(*run).collector.num_workers == 2
+    expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
+    assert len(expected["train/loss_value"]) >= 10

@@ -11,12 +11,12 @@ from omegaconf import OmegaConf
 from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector
 from torchrl.record.loggers import Logger, get_logger
 
-from torchrl_lb.collectors import ray_collector
+from torchrl_lb.collectors import ArrivalOrderTrajIds, ray_collector
 from torchrl_lb.trainer.algorithms import Algorithm
 from torchrl_lb.trainer.config import CollectorConfig, EnvConfig, LoggerConfig
 from torchrl_lb.trainer.envs import env_factory
 
-__all__ = ["seed_everything", "make_collector", "reset_envs", "make_logger"]
+__all__ = ["seed_everything", "trajectory_numbering", "make_collector", "reset_envs", "make_logger"]
 
 
 def seed_everything(seed: int) -> None:
@@ -25,13 +25,22 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def trajectory_numbering(cfg: CollectorConfig) -> ArrivalOrderTrajIds | None:
+    """The renumbering of trajectory ids in arrival order that the multi-process collectors need (their
+    workers draw ids from a shared pool in racy order), as their ``postproc``; None for the others (one process
+    numbers its trajectories in a fixed order, and Ray runs do not repeat themselves anyway)."""
+    return ArrivalOrderTrajIds() if cfg.kind in ("multi_sync", "multi_async") else None
+
+
 def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, frames_per_batch: int,
-                   total_frames: int, init_random_frames: int, seed: int, frames_done: int = 0):
+                   total_frames: int, init_random_frames: int, seed: int, frames_done: int = 0,
+                   postproc: ArrivalOrderTrajIds | None = None):
     """TorchRL's collector of kind ``cfg.kind``, its envs reset with the seed of step ``frames_done``.
 
     A resumed run then loads the collector's state (``load_state_dict``), frame counters included, so it is
     built for the whole run; but TorchRL's RayCollector does not restore its own count (only its workers'),
-    so it is given the frames still to come.
+    so it is given the frames still to come. ``postproc`` (:func:`trajectory_numbering`) goes to the
+    multi-process collectors, which apply it in this process to each gathered batch.
     """
     kwargs = dict(
         policy=algo.exploration_policy,
@@ -40,11 +49,13 @@ def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, fra
         init_random_frames=init_random_frames,
         device="cpu",
     )
+    if postproc is not None and cfg.kind not in ("multi_sync", "multi_async"):
+        raise ValueError(f"A postproc is for the multi-process collectors, not collector.kind={cfg.kind!r}.")
     if cfg.kind == "single":
         collector = Collector(env_factory(env, cfg.num_envs), **kwargs)
     elif cfg.kind in ("multi_sync", "multi_async"):
         kind = MultiSyncCollector if cfg.kind == "multi_sync" else MultiAsyncCollector
-        collector = kind([env_factory(env, cfg.num_envs)] * cfg.num_workers, **kwargs)
+        collector = kind([env_factory(env, cfg.num_envs)] * cfg.num_workers, postproc=postproc, **kwargs)
     elif cfg.kind == "ray":
         collector = ray_collector(env_factory(env, cfg.num_envs), num_collectors=cfg.num_workers, sync=cfg.sync,
                                   ray_init_config=dict(cfg.ray_init), **kwargs)

@@ -275,7 +275,12 @@ def restore(cfg: DictConfig, rotation: CheckpointRotation, checkpoint: VerifiedC
 
 
 def load_components(checkpoint: VerifiedCheckpoint, path: Path, components: list[str]) -> None:
-    """Loads ``components`` (verified already); a clear error if they cannot be."""
+    """Loads ``components`` (verified already); a clear error if they cannot be, or if the checkpoint has not
+    got them (written by a version of torchrl-lb that did not save them: resume it with that version)."""
+    missing = sorted(set(components) - set(Checkpoint.manifest(path)["components"]))
+    if missing:
+        raise CheckpointError(f"Checkpoint {path} has no {', '.join(map(repr, missing))}: it was written by an "
+                              "older version of torchrl-lb, which did not save them. Resume it with that version.")
     try:
         checkpoint.load(path, components=components, verify=False)
     except Exception as error:  # noqa: BLE001 - any failure here means the checkpoint cannot be used
