@@ -2,8 +2,9 @@
 
 Runs ``env=cartpole method=lb_dr`` (DQN) and ``experiment=fetch_ddpg_cpu env=fetch_push method=lb_dr_gd``
 (DDPG + HER + both bounds), each with checkpoints (so episodes are cut and the buffer saved) and the single
-in-process collector (two worker processes do not give repeatable logs, before or after), and records every
-logged series except wall-clock rates.
+in-process collector (two worker processes did not give repeatable logs then; they do since the hindsight
+buffer's arrival-order fix and the collectors' arrival-order ids, BENCHMARKS.md), and records every logged
+series except wall-clock rates.
 
     python benchmarks/same_metrics.py record before.json      # on the old commit
     python benchmarks/same_metrics.py record after.json       # on the new one

@@ -148,7 +148,7 @@ def main(cfg: DictConfig) -> dict[str, float]:
         if counters["next_checkpoint"] <= frames < cfg.total_frames:
             counters["next_checkpoint"] += cfg.checkpoint.every_frames
             method.before_reset(rb)  # the reset below cuts every episode: store or close what the buffer holds
-            reset_envs(collector, cfg.seed + frames)
+            reset_envs(collector, cfg.seed + frames, traj_ids)
             rotation.save(checkpoint, step=frames, metadata={"frames": frames, "config": run_config(cfg)})
     progress.close()
     logger.close()  # flushes; finishes a W&B run

@@ -67,13 +67,19 @@ def reference_numbers(batches) -> list[torch.Tensor]:
 
 @pytest.mark.parametrize("rows,steps", [(2, 5), (4, 3), (1, 7), (6, 1)])
 @pytest.mark.parametrize("cut_after", [(), (2,), (0, 3)])
-def test_numbers_follow_arrival_not_the_race(rows, steps, cut_after):
+@pytest.mark.parametrize("forget_at_cuts", [False, True])
+def test_numbers_follow_arrival_not_the_race(rows, steps, cut_after, forget_at_cuts):
     runs = [simulate(rows, steps, 8, seed=rows * steps, race=race, cut_after=cut_after) for race in (0, 1, 2)]
     assert any(not torch.equal(a[TRAJ], b[TRAJ]) for (a, _), (b, _) in zip(runs[0], runs[1])) or rows == 1
     expected = reference_numbers(runs[0])
     for run in runs:
         renumber = ArrivalOrderTrajIds()
-        got = [renumber(data.clone())[TRAJ] for data, _ in run]
+        got = []
+        for b, (data, _) in enumerate(run):
+            got.append(renumber(data.clone())[TRAJ])
+            if forget_at_cuts and b in cut_after:  # what the loop's checkpoint reset does
+                renumber.forget_open()
+                assert renumber.open_raw.numel() == 0
         assert [g.tolist() for g in got] == [e.tolist() for e in expected]
 
 
@@ -101,6 +107,12 @@ def test_forgets_a_trajectory_at_its_done_row_only():
     assert renumber(batch)[TRAJ].tolist() == [[2, 2]]
     batch = TensorDict({TRAJ: torch.tensor([[2, 2]]), DONE: torch.zeros(1, 2, 1, dtype=torch.bool)}, [1, 2])
     assert renumber(batch)[TRAJ].tolist() == [[1, 1]]
+
+
+def test_refuses_padding_ids():
+    batch = TensorDict({TRAJ: torch.tensor([[-1, -1], [4, 4]]), DONE: torch.zeros(2, 2, 1, dtype=torch.bool)}, [2, 2])
+    with pytest.raises(ValueError, match="Negative trajectory ids"):
+        ArrivalOrderTrajIds()(batch)
 
 
 def test_refuses_done_flags_that_do_not_match_the_ids():

@@ -57,10 +57,21 @@ def assert_bounds_exact(stored, min_bounded: int) -> None:
 
 
 @pytest.mark.parametrize("kind", [MultiSyncCollector, MultiAsyncCollector])
-def test_bounds_stay_exact_with_worker_processes(kind):
+@pytest.mark.parametrize("renumbered", [False, True])
+def test_bounds_stay_exact_with_worker_processes(kind, renumbered):
+    """With TorchRL's ids, and with them renumbered in arrival order as the trainer does (ArrivalOrderTrajIds):
+    every id is still one episode, and the numbers run 0, 1, 2, ... without a gap."""
+    from torchrl_lb.collectors import ArrivalOrderTrajIds
+
     make = env_factory(CARTPOLE)
-    collector = kind([make, make], RandomPolicy(make().action_spec), frames_per_batch=50, total_frames=1000)
-    assert_bounds_exact(collect_into_bounded_buffer(collector), min_bounded=100)
+    postproc = ArrivalOrderTrajIds() if renumbered else None
+    collector = kind([make, make], RandomPolicy(make().action_spec), frames_per_batch=50, total_frames=1000,
+                     postproc=postproc)
+    stored = collect_into_bounded_buffer(collector)
+    assert_bounds_exact(stored, min_bounded=100)
+    if renumbered:
+        ids = stored["collector", "traj_ids"].unique()
+        assert ids.tolist() == list(range(ids.numel())) and postproc.next_id == ids.numel()
 
 
 def test_bounds_stay_exact_with_two_local_ray_workers():

@@ -148,10 +148,11 @@ def test_sequence_sampler_refuses_a_bad_slice_length():
 
 
 def test_which_slices_a_seed_draws_follows_the_values_of_the_trajectory_ids():
-    """Why the sub-trajectory methods do not repeat themselves with worker processes (BENCHMARKS.md): the sampler
-    packs the rows sorted by trajectory id, so the same stored rows under ids that TorchRL's multi-process
-    collectors handed out in another order give other samples under one seed. (If TorchRL ever packs by position
-    instead, this fails, and those runs may repeat: update BENCHMARKS.md and README.md.)"""
+    """Why the sub-trajectory methods needed the multi-process collectors' ids renumbered in arrival order
+    (ArrivalOrderTrajIds; BENCHMARKS.md): the sampler packs the rows sorted by trajectory id, so the same stored
+    rows under ids that TorchRL's workers drew from their pool in another order give other samples under one
+    seed. (If TorchRL ever packs by position instead, this fails: the renumbering is then no longer needed for
+    repeatable runs, and BENCHMARKS.md should say so.)"""
     def draw(ids: list[int]) -> list[float]:
         rb = TensorDictReplayBuffer(storage=LazyTensorStorage(16), batch_size=6, sampler=sequence_sampler(3))
         rb.extend(TensorDict({"row": torch.arange(10.0), ("collector", "traj_ids"): torch.tensor(ids),

@@ -30,6 +30,12 @@ class ArrivalOrderTrajIds:
 
     The state (the next number and the open trajectories' numbers) goes into the run's checkpoints through
     :meth:`state_dict` and :meth:`load_state_dict`, so a resumed run numbers on as an uninterrupted one would.
+    A collector reset gives every env a new trajectory: :meth:`forget_open` then drops the cut ones. (The class
+    has no ``to`` on purpose: ``MultiAsyncCollector`` deep-copies a postproc that has one, and the copy's state
+    would not be the one checkpointed.)
+
+    An episode ends at a ``done_key`` row (TorchRL's ``done`` covers termination and truncation). Negative ids
+    (TorchRL's padding of preempted batches) are refused: they are no trajectory.
 
     Args:
         traj_key: the collector's trajectory ids.
@@ -58,9 +64,11 @@ class ArrivalOrderTrajIds:
     def __call__(self, data: TensorDictBase) -> TensorDictBase:
         raw = data.get(self.traj_key)
         flat = raw.reshape(-1).long()
-        done = data.get(self.done_key).reshape(-1)
+        done = data.get(self.done_key).reshape(-1).bool()
         if done.numel() != flat.numel():
             raise ValueError(f"{self.done_key} has {done.numel()} entries for {flat.numel()} trajectory ids.")
+        if flat.numel() and int(flat.min()) < 0:
+            raise ValueError("Negative trajectory ids (TorchRL's padding of preempted batches) are no trajectory.")
         ids, id_of_row = torch.unique(flat, return_inverse=True)  # sorted
         first_row = torch.full_like(ids, flat.numel()).scatter_reduce(0, id_of_row, torch.arange(flat.numel()),
                                                                      "amin")
@@ -83,6 +91,10 @@ class ArrivalOrderTrajIds:
         self.open_raw, self.open_new = open_raw[order], open_new[order]
         data.set(self.traj_key, numbers[id_of_row].reshape(raw.shape).to(raw.dtype))
         return data
+
+    def forget_open(self) -> None:
+        """Drops the open trajectories, all cut by a collector reset (their envs start new ones, with new ids)."""
+        self.open_raw, self.open_new = self.open_raw[:0], self.open_new[:0]
 
     def state_dict(self) -> dict[str, Any]:
         return {"next_id": torch.tensor(self.next_id), "open_raw": self.open_raw.clone(),

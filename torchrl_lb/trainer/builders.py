@@ -61,13 +61,14 @@ def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, fra
                                   ray_init_config=dict(cfg.ray_init), **kwargs)
     else:
         raise ValueError(f"Unknown collector kind {cfg.kind!r}: single, multi_sync, multi_async or ray.")
-    reset_envs(collector, seed + frames_done)
+    reset_envs(collector, seed + frames_done, postproc)
     return collector
 
 
-def reset_envs(collector, seed: int) -> None:
+def reset_envs(collector, seed: int, numbering: ArrivalOrderTrajIds | None = None) -> None:
     """Reseeds and resets the collector's envs: how a run starts, and what every checkpoint does, so that a
-    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed).
+    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed). Every
+    trajectory is cut there, so the ``numbering`` of the collector's ids forgets the open ones.
 
     TorchRL's RayCollector has neither: its remote envs keep running (Ray runs are not reproducible anyway).
     The bounds stay valid: episodes closed early at a checkpoint only lose their bound, and a later
@@ -75,6 +76,8 @@ def reset_envs(collector, seed: int) -> None:
     if hasattr(collector, "reset"):
         collector.set_seed(seed)
         collector.reset()
+        if numbering is not None:
+            numbering.forget_open()
 
 
 def make_logger(cfg: LoggerConfig, run_dir: Path) -> Logger:
