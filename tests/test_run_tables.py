@@ -4,25 +4,19 @@ from __future__ import annotations
 
 import sys
 
-from trainer_configs import ROOT
+from trainer_configs import ROOT, write_series
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import run_tables  # noqa: E402
 
 
-def _write(run_dir, name, rows):
-    path = run_dir / "logs" / "scalars" / f"{name}.csv"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("".join(f"{step},{value}\n" for step, value in rows))
-
-
 def test_cells_match_the_logged_values(tmp_path):
     full, short = tmp_path / "full", tmp_path / "short"
-    _write(full, "eval/success_rate", [(100, 0.1), (200, 0.2), (200, 0.4), (300, 0.5)])  # 200 logged twice
-    _write(full, "lower_bound/frac_goal_bound_higher", [(50, 0.01), (100, 0.03), (150, 0.02), (300, 0.04)])
-    _write(full, "train/q_value", [(90, -1.0), (190, -2.0), (300, -3.0)])
-    _write(short, "eval/success_rate", [(100, 0.3)])
-    _write(short, "train/q_value", [(100, -5.0)])
+    write_series(full, "eval/success_rate", [(100, 0.1), (200, 0.2), (200, 0.4), (300, 0.5)])  # 200 logged twice
+    write_series(full, "lower_bound/frac_goal_bound_higher", [(50, 0.01), (100, 0.03), (150, 0.02), (300, 0.04)])
+    write_series(full, "train/q_value", [(90, -1.0), (190, -2.0), (300, -3.0)])
+    write_series(short, "eval/success_rate", [(100, 0.3)])
+    write_series(short, "train/q_value", [(100, -5.0)])
 
     assert run_tables.read_scalar(full, "eval/success_rate") == {100: 0.1, 200: 0.4, 300: 0.5}
     assert run_tables.read_scalar(full, "not/logged") == {}

@@ -71,6 +71,14 @@ def parse_series(text: str) -> list[tuple[int, float]]:
     return [(int(step), float(value)) for step, value in (line.split(",") for line in text.split())]
 
 
+def write_series(run_dir: str | Path, name: str, rows: list[tuple[int, float]]) -> None:
+    """Writes one logged series (``logs/scalars/<name>.csv``) as a run would: hand-made logs for the tests of
+    the tools that read them."""
+    path = Path(run_dir) / "logs" / "scalars" / f"{name}.csv"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("".join(f"{step},{value}\n" for step, value in rows))
+
+
 def run_logs(run_dir: str | Path, *, rates: bool = False) -> dict[str, list[tuple[int, float]]]:
     """Every scalar series a run logged (``logs/scalars/<name>.csv``), by name (``"eval/return"``), as
     ``(step, value)`` rows; the wall-clock rates (``perf/``), which differ between identical runs, only with
