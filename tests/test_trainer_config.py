@@ -56,6 +56,23 @@ def test_goal_methods_need_goal_envs(method, tmp_path):
     assert not (tmp_path / "logs").exists()
 
 
+@pytest.mark.parametrize("collector", [["collector=multi_async"], ["collector=ray"]])
+def test_hindsight_methods_need_every_env_in_every_batch(collector, tmp_path):
+    """The hindsight buffer closes a trajectory missing from a batch (a collector reset cut it): batches of one
+    worker at a time (multi_async, Ray without sync) would cut the other workers' episodes, so they are refused."""
+    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=her", *collector, *SMOKE)
+    with pytest.raises(ValueError, match="needs every env in every batch"):
+        train(cfg, run_dir=tmp_path)
+    assert not (tmp_path / "logs").exists()
+    from torchrl_lb.trainer.validation import check_config
+
+    for method in ("her", "lb_gd", "lb_dr_gd"):  # refused by them all; Ray with sync gathers every worker's batch
+        with pytest.raises(ValueError, match="needs every env in every batch"):
+            check_config(config("experiment=fetch_ddpg_cpu", "env=fetch_reach", f"method={method}", *collector))
+        check_config(config("experiment=fetch_ddpg_cpu", "env=fetch_reach", f"method={method}", "collector=ray",
+                            "collector.sync=true"))
+
+
 def test_fetch_bundles_compose():
     cfg = config("experiment=fetch_ddpg_paper", "env=fetch_slide", "method=lb_dr_gd", "method.tight=true")
     assert (cfg.env.name, cfg.algo.batch_size, cfg.algo.updates_per_batch, cfg.algo.target_update_every) == (

@@ -62,6 +62,10 @@ class Hindsight(Method):
     def check(self, cfg: DictConfig) -> None:
         if not cfg.env.goal_env:
             raise ValueError(f"method={self.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
+        if cfg.collector.kind == "multi_async" or (cfg.collector.kind == "ray" and not cfg.collector.sync):
+            raise ValueError(f"method={self.name} needs every env in every batch (collector=single, multi_sync, or ray "
+                             "with collector.sync=true): its hindsight buffer closes a trajectory missing from a "
+                             "batch, so batches of one worker at a time would cut the other workers' episodes.")
 
     def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
         return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=False, tight=False)
