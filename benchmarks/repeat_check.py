@@ -20,6 +20,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import record_runs  # (benchmarks/, the script's own directory)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: 1.5k frames: collect, store, update (3 per batch) and evaluate a few times, with two checkpoints.
@@ -29,11 +31,10 @@ SHORT = ["total_frames=1500", "algo.frames_per_batch=100", "algo.init_random_fra
 
 
 def logged_series(run_dir: Path) -> dict[str, dict[int, str]]:
-    """Every CSV series a run logged but ``perf/``, as ``{name: {step: value as written}}``."""
-    scalars = run_dir / "logs" / "scalars"
-    return {str(path.relative_to(scalars))[:-len(".csv")]:
-            dict((int(step), value) for step, value in (line.split(",") for line in path.read_text().split()))
-            for path in sorted(scalars.rglob("*.csv")) if not str(path.relative_to(scalars)).startswith("perf")}
+    """Every CSV series a run logged but ``perf/`` (``record_runs.logged_series``), as ``{name: {step: value as
+    written}}``."""
+    return {name[:-len(".csv")]: dict((int(step), value) for step, value in (line.split(",") for line in text.split()))
+            for name, text in record_runs.logged_series(run_dir).items()}
 
 
 def differences(first: dict[str, dict[int, str]], second: dict[str, dict[int, str]]) -> dict[str, list[int]]:
