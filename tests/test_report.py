@@ -3,7 +3,10 @@ from pathlib import Path
 
 import pytest
 
-from torchrl_lb.report import baseline_table, export_runs, interval_table, load_runs, main, mean_curve, summary_table
+import numpy as np
+
+from torchrl_lb.report import (baseline_table, export_runs, interval_means, interval_table, load_diagnostics, load_runs,
+                              main, mean_curve, summary_table)
 
 
 def _run(root: Path, method: str, seed: int, rows: list[tuple[int, float]]) -> None:
@@ -140,9 +143,16 @@ def test_exported_runs_rebuild_the_same_tables(tmp_path, capsys):
     assert sorted(p.relative_to(run).as_posix() for p in run.rglob("*.csv")) == [
         "logs/scalars/eval/length.csv", "logs/scalars/eval/return.csv", "logs/scalars/lower_bound/frac_bound_higher.csv",
         "logs/scalars/train/q_value.csv"]  # train/loss is no diagnostic the report draws
-    # Whole eval curves; the diagnostics at the evaluation frames only.
+    # Whole eval curves; the diagnostics as their means over each interval up to an evaluation: (-1 - 2) / 2 at
+    # 10, (-3 - 5) / 2 at 20.
     assert (run / "logs/scalars/eval/return.csv").read_text() == "10,-195.0\n20,-94.0\n"
-    assert (run / "logs/scalars/train/q_value.csv").read_text() == "10,-2.0\n20,-5.0\n"
+    assert (run / "logs/scalars/train/q_value.csv").read_text() == "10,-1.5\n20,-4.0\n"
+    assert (run / "logs/scalars/lower_bound/frac_bound_higher.csv").read_text() == "10,0.05\n20,0.25\n"
+    # The figures draw what was exported, so a report rebuilt from the export draws the same diagnostics.
+    def drawn(root):
+        return {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values))
+                for r in load_diagnostics(root, "train/q_value")}
+    assert drawn(export) == drawn(sweep) and len(drawn(sweep)) == 4
     reread = {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_runs(export)}
     assert reread == {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_runs(sweep)}
     main([str(export), "--threshold", "-150"])
@@ -150,3 +160,16 @@ def test_exported_runs_rebuild_the_same_tables(tmp_path, capsys):
     assert (export / "learned_value.png").stat().st_size > 0
     with pytest.raises(ValueError, match="would be read again"):  # below the sweep: counted twice next time
         export_runs(sweep, sweep / "runs")
+
+
+def test_interval_means_against_hand_computation():
+    steps = np.array([100, 200, 300, 400, 500, 600, 700])
+    values = np.array([1.0, 3.0, 5.0, 7.0, 9.0, 11.0, 13.0])
+    # (0, 200]: 1, 3; (200, 300]: 5; (300, 600]: 7, 9, 11; 700 is after the last evaluation and left out.
+    ends, means = interval_means(steps, values, np.array([200, 300, 600]))
+    assert ends.tolist() == [200, 300, 600] and means.tolist() == [2.0, 5.0, 9.0]
+    # An interval with no sample is left out, not drawn as 0; a series logged at the ends comes back as it is.
+    ends, means = interval_means(np.array([50, 250]), np.array([1.0, 2.0]), np.array([100, 200, 300]))
+    assert ends.tolist() == [100, 300] and means.tolist() == [1.0, 2.0]
+    ends, means = interval_means(np.array([100, 200]), np.array([0.5, 0.25]), np.array([100, 200]))
+    assert ends.tolist() == [100, 200] and means.tolist() == [0.5, 0.25]

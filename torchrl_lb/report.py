@@ -9,14 +9,16 @@ by task (``env.name``) and method; curves are the mean across seeds with a shade
 runs of a method reached. Written to the first sweep dir (or ``--out``): ``learning_curves`` (all runs) and
 ``learning_curves_by_task`` (a panel per task), ``learning_curves_iqm`` (the same panels as IQM across seeds
 with 95% bootstrap bands), the per-kind fractions of a higher value target
-(``bound_fraction_*``) and the learned value (``learned_value``) where logged, each as PNG and PDF; and
+(``bound_fraction_*``) and the learned value (``learned_value``) where logged, each as PNG and PDF (a diagnostic
+logged per update is drawn as its mean over each evaluation interval, at the evaluation's frame: one batch's
+share is too noisy to read); and
 ``summary.md``: per method the final value and frames to ``--threshold``; per task the frames each method
 takes to reach the baseline's final performance as a ratio to the baseline's (``--baseline``: her, else none),
 with notes on unequal seed counts and runs still in progress (and a plain statement instead when the baseline
 did not learn); and per task interval estimates of the final values and of the mean over all evaluations (IQM and
 probability of improvement over the baseline, with 95% stratified-bootstrap intervals; ``torchrl_lb.intervals``). Every std is ``ddof=1``.
 
-``--export-runs DIR`` also writes each run's evaluation curves, and its diagnostics at the evaluation frames, to
+``--export-runs DIR`` also writes each run's evaluation curves, and its diagnostics as those interval means, to
 ``DIR/<run name>/`` in the same layout (a ``config.yaml`` of task, algorithm, method and seed, and
 ``logs/scalars``): a few kB a run, small enough to commit, from which this tool rebuilds the same tables and
 figures without the runs (``torchrl-lb-report DIR``).
@@ -33,8 +35,8 @@ from torchrl_lb._extras import require
 
 from torchrl_lb.intervals import improvement_interval, interval, iqm, iqm_curve, mean_std
 
-__all__ = ["Run", "load_runs", "export_runs", "aligned", "mean_curve", "summary_table", "baseline_table",
-           "interval_table", "plot_curves", "plot_panels", "plot_iqm_panels", "main"]
+__all__ = ["Run", "load_runs", "load_diagnostics", "interval_means", "export_runs", "aligned", "mean_curve",
+           "summary_table", "baseline_table", "interval_table", "plot_curves", "plot_panels", "plot_iqm_panels", "main"]
 
 
 @dataclass
@@ -74,10 +76,46 @@ def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
     return runs
 
 
+def interval_means(steps: np.ndarray, values: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mean of ``values`` over each interval ``(ends[k - 1], ends[k]]`` (the first from the start), at
+    ``ends[k]``. Intervals with no sample are left out, and so are samples after the last end. A series logged
+    only at ``ends`` comes back as it is."""
+    ends = np.asarray(ends, dtype=np.int64)
+    which = np.searchsorted(ends, steps, side="left")  # steps[i] lies in (ends[which - 1], ends[which]]
+    inside = which < ends.size
+    counts = np.bincount(which[inside], minlength=ends.size)
+    sums = np.bincount(which[inside], weights=np.asarray(values, dtype=np.float64)[inside], minlength=ends.size)
+    filled = counts > 0
+    return ends[filled], sums[filled] / counts[filled]
+
+
+def _diagnostic_at_evaluations(scalars: Path, diagnostic: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
+    steps, values = _read_scalar(scalars / f"{diagnostic}.csv")
+    return interval_means(steps, values, _read_scalar(scalars / f"{metric}.csv")[0])
+
+
+def load_diagnostics(sweep_dir: Path, diagnostic: str, metric: str = "eval/return") -> list[Run]:
+    """Every run below ``sweep_dir`` that has logged both ``metric`` and ``diagnostic``, with the diagnostic as
+    its mean over each interval between two evaluations of ``metric`` (:func:`interval_means`): what the
+    diagnostic figures draw, and what ``export_runs`` keeps, so the two agree."""
+    omegaconf = require("omegaconf", "report")
+    runs = []
+    for run_dir in _run_dirs(sweep_dir, metric):
+        scalars = run_dir / "logs" / "scalars"
+        if not (scalars / f"{diagnostic}.csv").exists():
+            continue
+        config = omegaconf.OmegaConf.load(run_dir / "config.yaml")
+        steps, values = _diagnostic_at_evaluations(scalars, diagnostic, metric)
+        task = omegaconf.OmegaConf.select(config, "env.name", default="task")
+        runs.append(Run(config.method.name, int(config.seed), steps, values, task))
+    return runs
+
+
 def export_runs(sweep_dir: Path, out: Path, metric: str = "eval/return") -> list[Path]:
     """Copies each run below ``sweep_dir`` that has logged ``metric`` to ``out/<run name>``: its config's task,
-    algorithm, method and seed, every ``eval/`` scalar whole, and the diagnostics of ``DIAGNOSTIC_FIGURES`` at the
-    frames ``metric`` was logged at. ``load_runs(out)`` reads them back."""
+    algorithm, method and seed, every ``eval/`` scalar whole, and the diagnostics of ``DIAGNOSTIC_FIGURES`` as
+    their means over the intervals between evaluations of ``metric`` (:func:`load_diagnostics`). ``load_runs(out)``
+    and ``load_diagnostics(out)`` read them back as they read the runs."""
     omegaconf = require("omegaconf", "report")
     if Path(out).resolve().is_relative_to(Path(sweep_dir).resolve()):
         raise ValueError(f"export to {out}, below the sweep {sweep_dir}: its runs would be read again as new runs")
@@ -92,14 +130,15 @@ def export_runs(sweep_dir: Path, out: Path, metric: str = "eval/return") -> list
                 "algo": {"name": select(config, "algo.name", default="unknown")},
                 "method": {"name": config.method.name}, "seed": int(config.seed)}
         omegaconf.OmegaConf.save(omegaconf.OmegaConf.create(kept), dest / "config.yaml")
-        eval_steps = set(_read_scalar(scalars / f"{metric}.csv")[0].tolist())
         names = [p.relative_to(scalars).with_suffix("").as_posix() for p in sorted(scalars.glob("eval/*.csv"))]
         for name in names + [m for m in DIAGNOSTIC_FIGURES.values() if (scalars / f"{m}.csv").exists()]:
-            steps, values = _read_scalar(scalars / f"{name}.csv")
-            keep = slice(None) if name.startswith("eval/") else np.isin(steps, list(eval_steps))
+            if name.startswith("eval/"):
+                steps, values = _read_scalar(scalars / f"{name}.csv")
+            else:
+                steps, values = _diagnostic_at_evaluations(scalars, name, metric)
             target = dest / "logs" / "scalars" / f"{name}.csv"
             target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_text("".join(f"{s},{v!r}\n" for s, v in zip(steps[keep].tolist(), values[keep].tolist())))
+            target.write_text("".join(f"{s},{v!r}\n" for s, v in zip(steps.tolist(), values.tolist())))
         written.append(dest)
     return written
 
@@ -341,7 +380,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--baseline", default=None, help="the method to compare with (default: her, else none)")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first sweep dir)")
     parser.add_argument("--export-runs", type=Path, default=None,
-                        help="also copy each run's eval curves and diagnostics at the eval frames here, to commit")
+                        help="also copy each run's eval curves, and its diagnostics as means over each "
+                             "interval between evaluations, here, to commit")
     args = parser.parse_args(argv)
     runs = [run for sweep in args.sweep_dir for run in load_runs(sweep, args.metric)]
     if not runs:
@@ -359,7 +399,7 @@ def main(argv: list[str] | None = None) -> None:
     figures = [out.with_suffix(".png")] + [(out_dir / name).with_suffix(".png")
                                            for name in ("learning_curves_by_task", "learning_curves_iqm")]
     for name, metric in DIAGNOSTIC_FIGURES.items():
-        logged = [run for sweep in args.sweep_dir for run in load_runs(sweep, metric)]
+        logged = [run for sweep in args.sweep_dir for run in load_diagnostics(sweep, metric, args.metric)]
         if logged:
             plot_panels(logged, metric, out_dir / name)
             figures.append((out_dir / name).with_suffix(".png"))
