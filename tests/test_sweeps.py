@@ -7,6 +7,8 @@ from pathlib import Path
 from hydra import compose, initialize_config_dir
 from trainer_configs import CONFIG_DIR, run_logs
 
+from torchrl_lb.trainer.config import register_configs
+
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ["env=cartpole", "algo=dqn", "total_frames=400", "algo.frames_per_batch=100", "algo.init_random_frames=200",
@@ -39,6 +41,7 @@ def test_two_job_local_multirun_in_parallel_feeds_the_report(tmp_path):
 
 
 def test_slurm_launcher_config_composes():
+    register_configs()  # the schema the config's defaults name; run alone, no other test has stored it
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=["hydra/launcher=slurm", "hydra.launcher.partition=gpu"],
                       return_hydra_config=True)
@@ -48,6 +51,7 @@ def test_slurm_launcher_config_composes():
 
 
 def test_local_launcher_config_composes():
+    register_configs()  # the schema the config's defaults name; run alone, no other test has stored it
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=["hydra/launcher=local"], return_hydra_config=True)
     assert cfg.hydra.launcher._target_ == "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"
@@ -56,6 +60,7 @@ def test_local_launcher_config_composes():
 
 def test_ray_launcher_config_composes():
     """Composes without the plugin (written out in full); launching needs hydra-ray-launcher installed."""
+    register_configs()  # the schema the config's defaults name; run alone, no other test has stored it
     with initialize_config_dir(config_dir=CONFIG_DIR, version_base="1.3"):
         cfg = compose(config_name="config", overrides=["hydra/launcher=ray_cluster",
                                                        "hydra.launcher.ray.init.address=head:6379"],
