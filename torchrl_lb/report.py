@@ -64,16 +64,18 @@ def _run_dirs(sweep_dir: Path, metric: str) -> list[Path]:
             if path.parent.name != ".hydra" and (path.parent / "logs" / "scalars" / f"{metric}.csv").exists()]
 
 
+def _run(run_dir: Path, steps: np.ndarray, values: np.ndarray) -> Run:
+    """A series of ``run_dir``, labelled with its config's method, seed and task."""
+    omegaconf = require("omegaconf", "report")
+    config = omegaconf.OmegaConf.load(run_dir / "config.yaml")
+    task = omegaconf.OmegaConf.select(config, "env.name", default="task")
+    return Run(config.method.name, int(config.seed), steps, values, task)
+
+
 def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
     """Every run below ``sweep_dir`` that has logged ``metric``."""
-    omegaconf = require("omegaconf", "report")
-    runs = []
-    for run_dir in _run_dirs(sweep_dir, metric):
-        config = omegaconf.OmegaConf.load(run_dir / "config.yaml")
-        steps, values = _read_scalar(run_dir / "logs" / "scalars" / f"{metric}.csv")
-        task = omegaconf.OmegaConf.select(config, "env.name", default="task")
-        runs.append(Run(config.method.name, int(config.seed), steps, values, task))
-    return runs
+    return [_run(run_dir, *_read_scalar(run_dir / "logs" / "scalars" / f"{metric}.csv"))
+            for run_dir in _run_dirs(sweep_dir, metric)]
 
 
 def interval_means(steps: np.ndarray, values: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,17 +100,9 @@ def load_diagnostics(sweep_dir: Path, diagnostic: str, metric: str = "eval/retur
     """Every run below ``sweep_dir`` that has logged both ``metric`` and ``diagnostic``, with the diagnostic as
     its mean over each interval between two evaluations of ``metric`` (:func:`interval_means`): what the
     diagnostic figures draw, and what ``export_runs`` keeps, so the two agree."""
-    omegaconf = require("omegaconf", "report")
-    runs = []
-    for run_dir in _run_dirs(sweep_dir, metric):
-        scalars = run_dir / "logs" / "scalars"
-        if not (scalars / f"{diagnostic}.csv").exists():
-            continue
-        config = omegaconf.OmegaConf.load(run_dir / "config.yaml")
-        steps, values = _diagnostic_at_evaluations(scalars, diagnostic, metric)
-        task = omegaconf.OmegaConf.select(config, "env.name", default="task")
-        runs.append(Run(config.method.name, int(config.seed), steps, values, task))
-    return runs
+    return [_run(run_dir, *_diagnostic_at_evaluations(run_dir / "logs" / "scalars", diagnostic, metric))
+            for run_dir in _run_dirs(sweep_dir, metric)
+            if (run_dir / "logs" / "scalars" / f"{diagnostic}.csv").exists()]
 
 
 def export_runs(sweep_dir: Path, out: Path, metric: str = "eval/return") -> list[Path]:
