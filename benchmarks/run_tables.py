@@ -4,7 +4,8 @@ mean over all evaluations, a diagnostic's mean over frame windows, and the learn
 The report (``torchrl-lb-report``) pools runs by method; these tables show each run, so that one seed's take-off or
 one diagnostic's drift can be read beside the others. Every number comes from the CSVs as logged (a step logged
 twice by a resumed run: the last value wins), from full run directories or from the report's ``--export-runs``
-copies (which keep the diagnostics at the evaluation frames only, so their window means are over fewer rows).
+copies (which keep each diagnostic as its mean over each interval between evaluations, so their window means
+are means of those interval means).
 
     python benchmarks/run_tables.py docs/results/pioneer_push_cpu/runs/PioneerPush_her_seed1 \\
         multirun/i15_pioneer/PioneerPush_lb_gd_seed2 --frames 100000,200000,300000,400000,500000,600000

@@ -1,0 +1,30 @@
+"""benchmarks/hindsight_goal_probe.py: its per-row share of relabelled draws already met, against a loop over every
+draw of two short stored episodes (one whose goal moves, one that stays put), with a distance threshold."""
+from __future__ import annotations
+
+import sys
+
+import torch
+
+from trainer_configs import ROOT
+
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import hindsight_goal_probe  # noqa: E402
+
+
+def threshold_reward(achieved: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    return -((achieved - goal).norm(dim=-1) > 0.05).float()
+
+
+def test_met_share_matches_a_loop_over_every_draw():
+    # episode 1: four steps, the goal moves at step 2; episode 2: three steps, still
+    next_achieved = torch.tensor([[0.0], [0.01], [0.5], [0.52], [1.0], [1.0], [1.0]])
+    steps_left = torch.tensor([4, 3, 2, 1, 3, 2, 1])
+    expected = []
+    for row in range(7):
+        met = [float(threshold_reward(next_achieved[row], next_achieved[row + d - 1])) == 0.0
+               for d in range(1, int(steps_left[row]) + 1)]
+        expected.append(sum(met) / len(met))
+    shares = hindsight_goal_probe.met_share(next_achieved, steps_left, threshold_reward, chunk=3)
+    assert torch.allclose(shares, torch.tensor(expected))
+    assert torch.allclose(shares, torch.tensor([0.5, 1 / 3, 1.0, 1.0, 1.0, 1.0, 1.0]))
