@@ -3,10 +3,11 @@ meets, read off a run's stored episodes.
 
 The hindsight buffer gives a relabelled row the achieved goal ``d`` steps later, ``d`` uniform in
 ``1..steps_left``, and the goal bound ``-(1 - gamma^d) / (1 - gamma)`` (-1/0 rewards). Where the next state
-already meets that goal (the object did not move between the two steps, say), the relabelled reward is 0 and the
-value of staying put is about 0, so the bound (at most -1) cannot lift a sensible target. This reads the buffer of
-the run's latest checkpoint (rows are written one whole episode at a time, in the order the episodes end, so the
-row index is the order of collection) and gives, per window of stored rows: the exact expected share of
+already meets that goal (the object did not move between the two steps, say), the relabelled reward is 0; in an
+episodic task the transition then terminates, so its target is 0 and the bound (at most -1) cannot lift it
+(without termination, the value of staying put is about 0, and the bound lifts only a target far too low). This
+reads the buffer of the run's latest checkpoint (rows are written one whole episode at a time, in the order the
+episodes end, so the row index is the order of collection) and gives, per window of stored rows: the exact expected share of
 relabelled draws whose reward is already 0, taken over every ``d`` each row can draw, with the env's own
 ``compute_reward``; and the share of episodes in which the achieved goal never left its start (moved less than
 ``--still`` metres).
