@@ -7,10 +7,10 @@ already meets that goal (the object did not move between the two steps, say), th
 episodic task the transition then terminates, so its target is 0 and the bound (at most -1) cannot lift it
 (without termination, the value of staying put is about 0, and the bound lifts only a target far too low). This
 reads the buffer of the run's latest checkpoint (rows are written one whole episode at a time, in the order the
-episodes end, so the row index is the order of collection) and gives, per window of stored rows: the exact expected share of
-relabelled draws whose reward is already 0, taken over every ``d`` each row can draw, with the env's own
-``compute_reward``; and the share of episodes in which the achieved goal never left its start (moved less than
-``--still`` metres).
+episodes end, so the row index is the order of collection) and gives, per window of stored rows: the exact
+expected share of relabelled draws whose reward is already 0, taken over every ``d`` each row can draw, with the
+env's own ``compute_reward``; and the share of episodes in which the achieved goal never left its start (moved
+less than ``--still`` metres).
 
     python benchmarks/hindsight_goal_probe.py multirun/i15_fetch_push/FetchPush_lb_gd_seed1 --window 100000
 """
