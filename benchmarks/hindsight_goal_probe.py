@@ -70,7 +70,9 @@ def main(argv: list[str] | None = None) -> None:
         first = step == 0
         start_goal = stored["achieved_goal"][:rows][first]
         last = torch.nonzero(steps_left == 1).reshape(-1)  # each episode's last row
-        moved = (next_achieved[last] - start_goal[: last.numel()]).norm(dim=-1)
+        if start_goal.shape[0] != last.numel():
+            raise SystemExit(f"{run_dir}: {start_goal.shape[0]} episode starts but {last.numel()} ends are stored.")
+        moved = (next_achieved[last] - start_goal).norm(dim=-1)
         met, still = [], []
         for lo in range(0, rows, args.window):
             hi = min(lo + args.window, rows)
