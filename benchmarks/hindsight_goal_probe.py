@@ -9,8 +9,8 @@ episodic task the transition then terminates, so its target is 0 and the bound (
 reads the buffer of the run's latest checkpoint (rows are written one whole episode at a time, in the order the
 episodes end, so the row index is the order of collection) and gives, per window of stored rows: the exact
 expected share of relabelled draws whose reward is already 0, taken over every ``d`` each row can draw, with the
-env's own ``compute_reward``; and the share of episodes in which the achieved goal never left its start (moved
-less than ``--still`` metres).
+env's own ``compute_reward``, and the same over every row stored by the window's end (what a batch sampled then
+draws from); and the share of episodes whose achieved goal ended within ``--still`` metres of where it started.
 
     python benchmarks/hindsight_goal_probe.py multirun/i15_fetch_push/FetchPush_lb_gd_seed1 --window 100000
 """
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import torch
 from omegaconf import OmegaConf
-from tensordict import TensorDict
+from tensordict import TensorDict, TensorDictBase
 
 from torchrl_lb.trainer.checkpoint import checkpoint_rotation, latest_checkpoint
 from torchrl_lb.trainer.envs import goal_reward_fn
@@ -46,16 +46,40 @@ def met_share(next_achieved: torch.Tensor, steps_left: torch.Tensor, reward_fn, 
     return shares
 
 
+def window_stats(stored: TensorDictBase, reward_fn, window: int, still: float) -> dict[str, list[float]]:
+    """Per window of ``window`` stored rows (one whole episode after another, in collection order): ``met``, the
+    share of relabelled draws from the window's rows already met; ``met_so_far``, the same over every row stored up
+    to the window's end (what a uniform batch sampled then holds); ``still``, the share of the episodes ending in
+    the window whose achieved goal ended within ``still`` of where it started."""
+    next_achieved = stored["next", "achieved_goal"]
+    steps_left, step = stored["_hindsight", "steps_left"], stored["_hindsight", "step"]
+    shares = met_share(next_achieved, steps_left, reward_fn)
+    starts = torch.nonzero(step == 0).reshape(-1)
+    ends = torch.nonzero(steps_left == 1).reshape(-1)  # each episode's last row
+    if starts.numel() != ends.numel() or not bool((starts <= ends).all()) or not bool((ends[:-1] < starts[1:]).all()):
+        raise ValueError(f"{starts.numel()} episode starts and {ends.numel()} ends do not pair up into whole episodes.")
+    moved = (next_achieved[ends] - stored["achieved_goal"][starts]).norm(dim=-1)
+    stats = {"met": [], "met_so_far": [], "still": []}
+    for lo in range(0, shares.numel(), window):
+        hi = min(lo + window, shares.numel())
+        in_window = (ends >= lo) & (ends < hi)
+        stats["met"].append(float(shares[lo:hi].mean()))
+        stats["met_so_far"].append(float(shares[:hi].mean()))
+        stats["still"].append(float((moved[in_window] < still).float().mean()))
+    return stats
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run_dirs", type=Path, nargs="+")
     parser.add_argument("--window", type=int, default=100_000, help="rows per window (rows ~ frames collected)")
-    parser.add_argument("--still", type=float, default=0.01, help="an episode's goal 'never left its start' below this")
+    parser.add_argument("--still", type=float, default=0.01, help="metres: an episode's goal 'ended where it began'")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    print("| run | checkpoint | stored rows | share of relabelled draws already met (reward 0), per window "
-          "| share of episodes whose achieved goal stayed within --still of its start, per window |")
-    print("|---|---|---|---|---|")
+    print("| run | checkpoint | stored rows | share of relabelled draws already met (reward 0): of each window's rows "
+          "| of all rows stored by the window's end | share of episodes whose achieved goal ended within --still of "
+          "its start, per window |")
+    print("|---|---|---|---|---|---|")
     for run_dir in args.run_dirs:
         cfg = OmegaConf.load(run_dir / "config.yaml")
         path = latest_checkpoint(checkpoint_rotation(run_dir, cfg.checkpoint.keep))
@@ -63,23 +87,10 @@ def main(argv: list[str] | None = None) -> None:
         rows = int(OmegaConf.load(path / BUFFER_STORAGE / "storage_metadata.json")["len"])
         if rows == stored.shape[0]:
             raise SystemExit(f"{run_dir}: the buffer is full and has wrapped; its row order is not collection order.")
-        next_achieved = stored["next", "achieved_goal"][:rows].clone()
-        steps_left = stored["_hindsight", "steps_left"][:rows].clone()
-        step = stored["_hindsight", "step"][:rows].clone()
-        shares = met_share(next_achieved, steps_left, goal_reward_fn(cfg.env))
-        first = step == 0
-        start_goal = stored["achieved_goal"][:rows][first]
-        last = torch.nonzero(steps_left == 1).reshape(-1)  # each episode's last row
-        if start_goal.shape[0] != last.numel():
-            raise SystemExit(f"{run_dir}: {start_goal.shape[0]} episode starts but {last.numel()} ends are stored.")
-        moved = (next_achieved[last] - start_goal).norm(dim=-1)
-        met, still = [], []
-        for lo in range(0, rows, args.window):
-            hi = min(lo + args.window, rows)
-            met.append(f"{float(shares[lo:hi].mean()):.2f}")
-            in_window = (last >= lo) & (last < hi)
-            still.append(f"{float((moved[in_window] < args.still).float().mean()):.2f}")
-        print(f"| {run_dir.name} | {path.name} | {rows} | {' / '.join(met)} | {' / '.join(still)} |")
+        keys = [("next", "achieved_goal"), "achieved_goal", ("_hindsight", "steps_left"), ("_hindsight", "step")]
+        stats = window_stats(stored.select(*keys)[:rows].clone(), goal_reward_fn(cfg.env), args.window, args.still)
+        cells = [" / ".join(f"{value:.2f}" for value in stats[name]) for name in ("met", "met_so_far", "still")]
+        print(f"| {run_dir.name} | {path.name} | {rows} | {' | '.join(cells)} |")
 
 
 if __name__ == "__main__":
