@@ -17,12 +17,14 @@ draws from); and the share of episodes whose achieved goal ended within ``--stil
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import torch
 from omegaconf import OmegaConf
 from tensordict import TensorDict, TensorDictBase
 
+from torchrl_lb.data.hindsight import STEP_KEY, STEPS_LEFT_KEY
 from torchrl_lb.trainer.checkpoint import checkpoint_rotation, latest_checkpoint
 from torchrl_lb.trainer.envs import goal_reward_fn
 
@@ -52,7 +54,7 @@ def window_stats(stored: TensorDictBase, reward_fn, window: int, still: float) -
     to the window's end (what a uniform batch sampled then holds); ``still``, the share of the episodes ending in
     the window whose achieved goal ended within ``still`` of where it started."""
     next_achieved = stored["next", "achieved_goal"]
-    steps_left, step = stored["_hindsight", "steps_left"], stored["_hindsight", "step"]
+    steps_left, step = stored[STEPS_LEFT_KEY], stored[STEP_KEY]
     shares = met_share(next_achieved, steps_left, reward_fn)
     starts = torch.nonzero(step == 0).reshape(-1)
     ends = torch.nonzero(steps_left == 1).reshape(-1)  # each episode's last row
@@ -84,10 +86,10 @@ def main(argv: list[str] | None = None) -> None:
         cfg = OmegaConf.load(run_dir / "config.yaml")
         path = latest_checkpoint(checkpoint_rotation(run_dir, cfg.checkpoint.keep))
         stored = TensorDict.load_memmap(path / BUFFER_STORAGE)
-        rows = int(OmegaConf.load(path / BUFFER_STORAGE / "storage_metadata.json")["len"])
+        rows = json.loads((path / BUFFER_STORAGE / "storage_metadata.json").read_text())["len"]
         if rows == stored.shape[0]:
             raise SystemExit(f"{run_dir}: the buffer is full and has wrapped; its row order is not collection order.")
-        keys = [("next", "achieved_goal"), "achieved_goal", ("_hindsight", "steps_left"), ("_hindsight", "step")]
+        keys = [("next", "achieved_goal"), "achieved_goal", STEPS_LEFT_KEY, STEP_KEY]
         stats = window_stats(stored.select(*keys)[:rows].clone(), goal_reward_fn(cfg.env), args.window, args.still)
         cells = [" / ".join(f"{value:.2f}" for value in stats[name]) for name in ("met", "met_so_far", "still")]
         print(f"| {run_dir.name} | {path.name} | {rows} | {' | '.join(cells)} |")
