@@ -1,0 +1,7 @@
+env:
+  name: FetchPush-v4
+algo:
+  name: ddpg
+method:
+  name: lb_dr_gd
+seed: 2
