@@ -96,6 +96,14 @@ class Layout:
     batches: list = field(default_factory=list)
     T_fixed: int | None = None  # for "nt": every batch is [N, T_fixed]
 
+    def floor(self, choice: float | None) -> float | None:
+        """A reward floor for this layout: ``choice``, lowered to the smallest reward generated (a floor above a
+        reward is refused: it is no floor)."""
+        if choice is None:
+            return None
+        steps = [s for b in self.batches for s in b.steps()]
+        return min([choice] + [s.reward for s in steps])
+
     @property
     def max_items(self) -> int:
         return max(b.n_items for b in self.batches)
@@ -398,12 +406,15 @@ class ReferenceBuffer:
         self.rewards = {}  # episode -> list of rewards seen so far, in order
         self.end = {}  # episode -> None | "terminated" | "truncated"
         self._cache = {}  # (episode, t) -> bound, only for ended episodes (nothing can change them)
+        self._env_of = {}  # episode -> its env
+        self.cut = {}  # episode -> its first step that may carry a bound (the earlier ones were cut off)
 
     # -- what the transform has seen ------------------------------------------------------------
     def observe(self, steps):
         for s in steps:
             rewards = self.rewards.setdefault(s.episode, [])
             self.end.setdefault(s.episode, None)
+            self._env_of[s.episode] = s.env
             if len(rewards) != s.t or self.end[s.episode] is not None:
                 raise AssertionError(f"reference fed steps out of order: {s}")
             rewards.append(float(s.reward))
@@ -428,10 +439,19 @@ class ReferenceBuffer:
     def __len__(self):
         return min(self.count, self.capacity)
 
+    def cut_pending(self, steps=None):
+        """The transform refused a batch: the unfinished episodes of its trajectories (or envs), or of every one
+        if ``steps`` is None, lose the bound of the steps seen so far (their return would be stitched across
+        the refused rows); their later steps are bounded from where they resume."""
+        envs = None if steps is None else {s.env for s in steps}
+        for episode, end in self.end.items():
+            if end is None and (envs is None or self._env_of.get(episode) in envs):
+                self.cut[episode] = len(self.rewards[episode])
+
     # -- expected values -----------------------------------------------------------------------
     def bound(self, s: Step) -> float:
         end = self.end[s.episode]
-        if end is None:
+        if end is None or s.t < self.cut.get(s.episode, 0):
             return NEG_INF
         key = (s.episode, s.t)
         if key not in self._cache:

@@ -330,7 +330,7 @@ def test_random_layouts(seed, tmp_path):
     cls, storage, attach = COMBOS[seed % len(COMBOS)]
     rng = random.Random(1_000_003 * seed + 17)
     lay = generate_layout(seed)
-    floor = rng.choice([None, None, 0.0, -1.0, -0.5, -3.0])  # > 0 is refused on terminating tasks
+    floor = lay.floor(rng.choice([None, None, 0.0, -1.0, -0.5, -3.0]))  # > 0 is refused on terminating tasks
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
     ctx = (
         f"seed={seed} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} traj={lay.has_traj} "
@@ -356,7 +356,7 @@ def test_single_transitions_add(seed, tmp_path):
     else:
         layout = "t" if n_envs == 1 and rng.random() < 0.5 else "flat"
         lay = generate_layout(seed + 300, layout=layout, n_envs=n_envs, has_traj=has_traj, T_max=6)
-    floor = rng.choice([None, -1.0, 0.0])
+    floor = lay.floor(rng.choice([None, -1.0, 0.0]))
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
     ctx = f"seed={seed} {cls}/{storage} layout={lay.layout} N={n_envs} traj={has_traj} cap={cap}"
     rb = make_rb(cls, storage, cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=floor)])
@@ -383,7 +383,7 @@ def test_multistep_one_step_returns(seed, order, tmp_path):
     lay = generate_layout(
         seed + 5000, layout=layout, first_T_extra=n if layout == "nt" else 0, permute_nt_rows=False
     )
-    floor = rng.choice([None, -1.0, 0.0])
+    floor = lay.floor(rng.choice([None, -1.0, 0.0]))
     # what MultiStep hands on, to size the storage
     pre = MultiStepDelay(n)
     emitted = [pre.feed(b) for b in lay.batches]
@@ -425,10 +425,10 @@ def test_multistep_custom_reward_key(seed, tmp_path):
     emitted = [pre.feed(b) for b in lay.batches]
     max_items = max([len(e) for e in emitted if e is not None] + [1])
     cap = choose_capacity(rng, max_items, sum(len(e) for e in emitted if e is not None))
-    rtg = DiscountedReturnToGo(lay.gamma, reward_floor=-1.0, **keys)
+    rtg = DiscountedReturnToGo(lay.gamma, reward_floor=lay.floor(-1.0), **keys)
     ms = MultiStepTransform(n, lay.gamma, reward_keys=["rew2"])
     rb = make_rb("tdrb", "lazy", cap, tmp_path, [rtg, ms])
-    ref = ReferenceBuffer(cap, lay.gamma, -1.0)
+    ref = ReferenceBuffer(cap, lay.gamma, lay.floor(-1.0))
     delay = MultiStepDelay(n)
     for i, b in enumerate(lay.batches):
         rb.extend(batch_to_tensordict(b, has_traj=lay.has_traj, **keys))
@@ -449,7 +449,7 @@ def test_checkpoint_round_trip(seed, how, tmp_path):
     cls, storage, attach = COMBOS[(seed * 11 + len(how)) % len(COMBOS)]
     rng = random.Random(seed + 7000)
     lay = generate_layout(seed + 7000, n_batches=rng.randint(6, 16), p_term=rng.choice([0.5, 0.8, 1.0]))
-    floor = rng.choice([None, -1.0])
+    floor = lay.floor(rng.choice([None, -1.0]))
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
     ctx = f"seed={seed} {how} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} traj={lay.has_traj} cap={cap}"
 
@@ -508,7 +508,7 @@ def test_bad_input_writes_nothing(seed, problem, tmp_path):
     cls, storage, attach = COMBOS[(seed * 13 + len(problem)) % len(COMBOS)]
     rng = random.Random(seed + 9100)
     lay = generate_layout(seed + 9100, n_batches=rng.randint(5, 12), p_term=1.0, max_len=25)
-    floor = rng.choice([None, -1.0])
+    floor = lay.floor(rng.choice([None, -1.0]))
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
     ctx = f"seed={seed} {problem} {cls}/{storage}/{attach} layout={lay.layout} N={lay.n_envs} cap={cap}"
     rb = make_rb(cls, storage, cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=floor)], attach)
@@ -534,6 +534,8 @@ def test_bad_input_writes_nothing(seed, problem, tmp_path):
         rb.extend(bad)
     assert word in str(excinfo.value).lower(), f"{ctx}: error does not name the problem: {excinfo.value!r}"
     assert len(rb) == len_before, f"{ctx}: buffer length changed by a rejected extend"
+    # The refused rows leave a gap in their episodes: the rows before it keep no bound.
+    ref.cut_pending(lay.batches[k].steps())
     if before is not None:
         after = stored(rb)
         assert torch.equal(after["observation"], before["observation"]), f"{ctx}: storage rows changed"
@@ -555,6 +557,7 @@ def test_bad_input_add_nan(tmp_path):
     with pytest.raises(ValueError):
         rb.add(bad)
     assert len(rb) == len(ref)
+    ref.cut_pending(lay.batches[10].steps())  # the refused step leaves a gap in its episode
     drive([rb], ref, lay, lay.batches[10:], "add (after error)")
 
 
@@ -597,7 +600,7 @@ def test_custom_keys(seed, tmp_path):
     bound_key = ("bounds", "f") if seed % 2 else "my_bound"
     rng = random.Random(seed)
     lay = generate_layout(seed + 40, layout=rng.choice(["flat", "nt"]), n_envs=rng.randint(2, 4), has_traj=True)
-    floor = -1.0 if seed < 2 else None
+    floor = lay.floor(-1.0 if seed < 2 else None)
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
     rb = make_rb(
         RB_CLASSES[seed % 3],
@@ -619,8 +622,8 @@ def test_float64_rewards(seed, tmp_path):
     rng = random.Random(seed)
     lay = generate_layout(seed + 60)
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
-    rb = make_rb("tdrb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=-1.0)])
-    ref = ReferenceBuffer(cap, lay.gamma, -1.0)
+    rb = make_rb("tdrb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=lay.floor(-1.0))])
+    ref = ReferenceBuffer(cap, lay.gamma, lay.floor(-1.0))
     drive([rb], ref, lay, lay.batches, f"float64 seed={seed}", td_kwargs={"reward_dtype": torch.float64})
 
 
@@ -641,8 +644,8 @@ def test_no_truncated_key(seed, tmp_path):
     rng = random.Random(seed)
     lay = generate_layout(seed + 90, p_term=0.5)
     cap = choose_capacity(rng, lay.max_items, lay.total_items)
-    rb = make_rb("rb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=-0.5)])
-    ref = ReferenceBuffer(cap, lay.gamma, -0.5)
+    rb = make_rb("rb", "lazy", cap, tmp_path, [DiscountedReturnToGo(lay.gamma, reward_floor=lay.floor(-0.5))])
+    ref = ReferenceBuffer(cap, lay.gamma, lay.floor(-0.5))
     drive([rb], ref, lay, lay.batches, f"no truncated seed={seed}", td_kwargs={"truncated_key": None})
 
 
@@ -720,7 +723,7 @@ def test_real_collector(form, tmp_path):
     )
     env.set_seed(0)
     collector = Collector(env, policy=None, frames_per_batch=n_envs * T, total_frames=n_envs * T * 12)
-    gamma, floor = 0.9, -2.0
+    gamma, floor = 0.9, -5.0  # below every reward drawn (a floor above a reward is refused)
     cap = 2 * n_envs if form == "nt" else 2 * n_envs * T + 5
     rb = make_rb("tdrb", "memmap", cap, tmp_path, [DiscountedReturnToGo(gamma, reward_floor=floor)])
     ref = ReferenceBuffer(cap, gamma, floor)
@@ -787,7 +790,7 @@ def test_long_episodes(n_envs, gamma, floor, cap, tmp_path):
             episode=st["id"],
             t=st["t"],
             traj_id=st["id"],
-            reward=f32(rng.gauss(0.0, 1.0)),
+            reward=f32(rng.gauss(0.0, 1.0) if floor is None else max(floor, rng.gauss(0.0, 1.0))),
             done=last,
             terminated=last and st["end"] == "terminated",
             truncated=last and st["end"] == "truncated",
@@ -992,10 +995,13 @@ def test_trajectory_ids_never_meet_position_ids():
     rb = attached(ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5)))
     rb.extend(_td1([1.0, 1.0], [False, False], [False, False]))  # by position: env 0
     with pytest.raises(ValueError, match="trajectory ids"):
-        rb.extend(_td1([4.0], [True], [True], traj=[0]))  # trajectory 0 is another episode
+        rb.extend(_td1([4.0], [True], [True], traj=[0]))  # trajectory 0 may be env 0's episode, or another
     assert len(rb) == 2 and rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF]
+    # A refused batch may have been part of the unfinished episode: it is closed without a bound, rather than
+    # stitched across the refused rows.
+    assert rb.writer.num_pending == 0
     rb.extend(_td1([2.0], [True], [True]))  # env 0 goes on
-    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == pytest.approx([1.0 + 0.5 + 0.5, 1.0 + 1.0, 2.0])
+    assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist() == [NEG_INF, NEG_INF, 2.0]
     rb.extend(_td1([4.0], [True], [True], traj=[0]))  # nothing pending: trajectory ids from now on
     assert rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[-1] == 4.0
 

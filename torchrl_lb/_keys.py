@@ -15,3 +15,12 @@ STORED_ACTION_KEY = "stored_action"
 BOUND_KIND_KEY = "lower_bound_kind"
 BOUND_KIND_NONE, BOUND_KIND_RETURN, BOUND_KIND_GOAL = 0, 1, 2
 BOUND_KIND_NAMES = {BOUND_KIND_RETURN: "return", BOUND_KIND_GOAL: "goal"}
+
+#: Stored with every row that :class:`~torchrl_lb.data.ReturnToGoWriter` writes: the row's sequence number in the
+#: writer's bookkeeping, or ``-1`` for a row stored around it (``rb[i] = rows``). A back-fill lands only in a
+#: slot that still holds the row it was computed for.
+WRITE_SEQUENCE_KEY = ("_return_to_go", "sequence")
+
+#: Written by :class:`~torchrl_lb.transforms.FlattenBatch` on ``[num_envs, T]`` batches that carry no trajectory
+#: ids: each row's env, which the flattened rows would otherwise lose (the return-to-go follows episodes by it).
+FLAT_ENV_KEY = ("_flatten_batch", "env")

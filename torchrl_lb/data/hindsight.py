@@ -20,6 +20,7 @@ from torchrl.data.replay_buffers.storages import Storage, TensorStorage
 from torchrl.data.replay_buffers.writers import RoundRobinWriter
 
 from torchrl_lb._keys import BOUND_KIND_GOAL, BOUND_KIND_KEY, BOUND_KIND_NONE, BOUND_KIND_RETURN, LOWER_BOUND_KEY
+from torchrl_lb._rounding import round_down_to
 
 __all__ = ["HindsightReplayBuffer", "goal_distance_bound", "OFFSET_KEY"]
 
@@ -49,15 +50,22 @@ class _Goals(NamedTuple):
 _SAMPLING = threading.local()
 
 
-def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0") -> torch.Tensor:
+#: Relative error allowed for the float64 formulas below (a few float64 roundings, amplified at most
+#: ``1 / (1 - gamma^d)``-fold by ``1 - gamma^d``): far above it, and far below float32's resolution.
+_GOAL_BOUND_MARGIN = 2.0 ** -30
+
+
+def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0",
+                        dtype: torch.dtype = torch.float32) -> torch.Tensor:
     """The value of reaching a goal within ``steps`` (>= 1) steps: ``-(1 - gamma^d)/(1 - gamma)`` for -1/0
-    rewards, ``gamma^d`` for 0/1 rewards."""
-    discount = torch.pow(torch.as_tensor(gamma, dtype=torch.float32), steps.to(torch.float32))
-    if rewards == "-1/0":
-        return -(1.0 - discount) / (1.0 - gamma)
-    if rewards == "0/1":
-        return discount
-    raise ValueError(f"rewards must be '-1/0' or '0/1', got {rewards!r}.")
+    rewards, ``gamma^d`` for 0/1 rewards; computed in float64, lowered by a margin that covers its rounding,
+    and rounded toward ``-inf`` into ``dtype``, so that it is never above the exact value."""
+    if rewards not in ("-1/0", "0/1"):
+        raise ValueError(f"rewards must be '-1/0' or '0/1', got {rewards!r}.")
+    discount = torch.pow(torch.as_tensor(float(gamma), dtype=torch.float64), steps.to(torch.float64))
+    value = -(1.0 - discount) / (1.0 - float(gamma)) if rewards == "-1/0" else discount
+    lowered = value - value.abs() * _GOAL_BOUND_MARGIN - 2.0 ** -1000
+    return round_down_to(lowered, dtype)
 
 
 class HindsightReplayBuffer(TensorDictReplayBuffer):
@@ -201,6 +209,8 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         """
         if not isinstance(data, TensorDictBase):
             raise TypeError(f"HindsightReplayBuffer stores TensorDicts, got {type(data).__name__}.")
+        if data.batch_size.numel() == 0:  # TensorDict.numel() is max(1, n)
+            return torch.zeros(0, dtype=torch.long)
         data = data.reshape(-1)
         for key in (self.traj_key, self.done_key):
             if key not in data.keys(True):
@@ -357,15 +367,29 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
             _set_rows(data, self.terminated_key, her, reached)
             _set_rows(data, self.done_key, her, reached | truncated)
         if self.goal_bound:
-            bound = goal_distance_bound(goals.steps, self.gamma, self.rewards)
+            self._check_rewards(reward)
+            bound = goal_distance_bound(goals.steps, self.gamma, self.rewards, dtype=torch.float64)
             kind[her] = BOUND_KIND_GOAL
         else:
             bound = torch.full((num_her,), -torch.inf, device=device)
             kind[her] = BOUND_KIND_NONE
         if not has_bound:  # shaped like the reward, as DiscountedReturnToGo writes it
             data.set(self.bound_key, torch.full_like(data[self.reward_key], -torch.inf, dtype=torch.float32))
-        _set_rows(data, self.bound_key, her, bound)
+        column = data[self.bound_key]
+        _set_rows(data, self.bound_key, her, round_down_to(bound.to(device), column.dtype))
         data.set(self.bound_kind_key, kind)
+
+    def _check_rewards(self, reward: torch.Tensor) -> None:
+        """Refuses relabelled rewards outside the two values the goal bound's formula assumes: a ``reward_fn``
+        of the other convention (-1/0 against 0/1) would make the bound of a row worth <= 0 positive."""
+        failure = -1.0 if self.rewards == "-1/0" else 0.0
+        if not bool(((reward == self.success_reward) | (reward == failure)).all()):
+            seen = torch.unique(reward.detach().float().cpu())[:6].tolist()
+            raise ValueError(
+                f"HindsightReplayBuffer(rewards={self.rewards!r}) bounds relabelled rows by the value of reaching "
+                f"their goal with {self.rewards} rewards, but reward_fn returned {seen}: the bound would not bound "
+                "those rows. Pass the rewards= convention reward_fn follows."
+            )
 
     def _first_reach(self, next_achieved, rows: torch.Tensor, offset: torch.Tensor, goal: torch.Tensor):
         """The first ``k`` in ``1..d`` at which the stored trajectory's achieved goal already earns the success

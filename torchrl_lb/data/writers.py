@@ -20,6 +20,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data.replay_buffers.writers import RoundRobinWriter, TensorDictRoundRobinWriter
 
+from torchrl_lb._keys import FLAT_ENV_KEY, WRITE_SEQUENCE_KEY
 from torchrl_lb.transforms.discounting import (
     ADDRESS,
     GENERATION,
@@ -28,6 +29,8 @@ from torchrl_lb.transforms.discounting import (
     SEQUENCE,
     BATCH_FLOOR_ABOVE_TERMINATION,
     BATCH_NON_FINITE_REWARD,
+    BATCH_OK,
+    BATCH_REWARD_BELOW_FLOOR,
     narrow_down,
     place_new_rows,
     resolve_batch,
@@ -41,6 +44,9 @@ if TYPE_CHECKING:
 __all__ = ["ReturnToGoWriter", "TensorDictReturnToGoWriter"]
 
 _STATE_FILE = "return_to_go.pt"
+
+#: TorchRL's ``split_trajs`` marks its padding rows with ``False`` here: they belong to no episode.
+_MASK_KEY = ("collector", "mask")
 
 
 class ReturnToGoWriter(RoundRobinWriter):
@@ -61,6 +67,12 @@ class ReturnToGoWriter(RoundRobinWriter):
 
     Rows of one trajectory (or env, without trajectory ids) must reach the buffer in time order: one writer
     thread or collector per trajectory, as TorchRL's collectors do.
+
+    Every row it stores carries its sequence number under :data:`~torchrl_lb._keys.WRITE_SEQUENCE_KEY`; a row
+    stored around it (``rb[i] = rows`` passes through the transform, which gives it ``-inf`` and ``-1``) is never
+    back-filled. What the bound is made with (:meth:`DiscountedReturnToGo.made_with
+    <torchrl_lb.DiscountedReturnToGo.made_with>`) is saved with the state, and a state made otherwise is refused
+    on load.
     """
 
     #: After this many transitions closed without a bound, on a task that has never terminated and without a
@@ -76,6 +88,10 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._warned_positions = False
         # For the one warning about a task that never terminates: kept across end_episodes() and empty().
         self._num_unbounded, self._seen_termination, self._warned_unbounded = 0, False, False
+        # Set when the batches contradicted the reward floor: every later write is refused with this message.
+        self._refuted: str | None = None
+        # Sequence numbers only grow (a slot's stored number then names one row for good).
+        self._next_sequence = 0
         self._reset_bookkeeping()
 
     # ---------------------------------------------------------------- state
@@ -84,12 +100,12 @@ class ReturnToGoWriter(RoundRobinWriter):
         # sorted by group, each episode in time order.
         self._pending_keys = np.zeros((0, NUM_KEYS), dtype=np.int64)
         self._pending_rewards = np.zeros(0, dtype=np.float64)
-        self._next_sequence = 0
         self._grouping: str | None = None  # "trajectory" or "position" while rows are pending
         self._num_envs: int | None = None  # envs followed by position
 
     def _bookkeeping_state(self) -> dict[str, Any]:
         return {
+            "made_with": self.spec.made_with(),
             "pending_keys": torch.from_numpy(self._pending_keys.copy()),
             "pending_rewards": torch.from_numpy(self._pending_rewards.copy()),
             "next_sequence": self._next_sequence,
@@ -101,11 +117,30 @@ class ReturnToGoWriter(RoundRobinWriter):
 
     def _load_bookkeeping(self, state: dict[str, Any] | None) -> None:
         """Restores the unfinished episodes; ``None`` (a buffer saved before the bound was added) leaves none,
-        so the rows stored then keep no bound."""
+        and the rows stored then keep no bound. A state whose bounds were made with other settings (another
+        gamma, reward or termination key, floor) is refused, and the bounds it brought into the storage are
+        dropped."""
         self._reset_bookkeeping()
         self._column_ready = False
         if state is None:
+            self._clear_columns()
             return
+        made_with, expected = state.get("made_with"), self.spec.made_with()
+        if made_with != expected:
+            self._clear_columns()
+            if made_with is None:
+                reason = ("it does not say what its bounds were made with (saved by an older torchrl-lb), so they "
+                          "may bound another objective")
+            else:
+                differ = [f"{name}={made_with.get(name)!r} (this transform: {expected[name]!r})"
+                          for name in expected if made_with.get(name) != expected[name]]
+                reason = f"its bounds were made with {', '.join(differ)}"
+            raise ValueError(
+                f"DiscountedReturnToGo refuses this replay-buffer state: {reason}. Its stored bounds were set to -inf "
+                "and nothing is pending. Load it into a buffer attached with the same settings, or load the rows "
+                "into a buffer without the bound and attach a new DiscountedReturnToGo (rows stored before keep "
+                "no bound)."
+            )
         missing = {"pending_keys", "pending_rewards", "next_sequence", "grouping", "num_envs"} - set(state)
         if missing:
             raise ValueError(f"Corrupt return-to-go writer state: missing {sorted(missing)}.")
@@ -150,6 +185,13 @@ class ReturnToGoWriter(RoundRobinWriter):
             super()._empty(empty_write_count=empty_write_count)
             self._reset_bookkeeping()
 
+    def forget_stored_bounds(self) -> None:
+        """Sets the bound of every stored row to ``-inf`` and forgets the unfinished episodes (e.g. when the
+        transform is attached to a buffer that already holds rows: they keep no bound)."""
+        with self._lock:
+            self._reset_bookkeeping()
+            self._clear_columns()
+
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()
         state.pop("_lock", None)
@@ -163,6 +205,12 @@ class ReturnToGoWriter(RoundRobinWriter):
     def num_pending(self) -> int:
         """How many stored transitions still wait for their episode to end."""
         return len(self._pending_rewards)
+
+    @property
+    def layout(self) -> tuple[torch.Size, torch.Size, torch.dtype] | None:
+        """How stored rows hold their bound: the item's shape, the reward's trailing shape and the bound's dtype
+        (``None`` before the first write)."""
+        return self._layout
 
     # ---------------------------------------------------------------- writes
     def extend(self, data: TensorDictBase) -> torch.Tensor:
@@ -188,47 +236,51 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _write(self, data: TensorDictBase, row_shape: torch.Size, write) -> int | torch.Tensor:
         """Resolves the episodes ending in ``data``, writes it with its bounds, back-fills earlier rows.
 
-        ``row_shape`` is the shape of one stored item (``[T]`` for ``[N, T]`` batches, ``[]`` for flat ones).
+        ``row_shape`` is the shape of one stored item (``[T]`` for ``[N, T]`` batches, ``[]`` for flat ones). A
+        batch that is refused, or whose write fails, leaves a gap in its episodes: their earlier rows keep no
+        bound rather than one stitched across it.
         """
-        spec = self.spec
-        num_rows, row_size = data.numel(), row_shape.numel()
+        if self._refuted is not None:
+            raise ValueError(self._refuted)
+        num_rows, row_size = data.batch_size.numel(), row_shape.numel()  # TensorDict.numel() is max(1, n)
         if num_rows == 0:
-            return write(data)
-        reward_entry, reward, done, terminated, truncated, starts = _read_steps(spec, data, num_rows)
-        group, grouping = self._groups(data)
-        first = self._next_sequence
-        floor_value = math.nan if spec.reward_floor is None else spec.reward_floor / (1.0 - spec.gamma)
-        dtype = torch.float64 if reward_entry.dtype == torch.float64 else torch.float32
-        (status, terminated_any, bound, ended_keys, ended_bounds, pending_keys, pending_rewards,
-         num_unbounded) = resolve_batch(
-            self._pending_keys, self._pending_rewards, group, np.argsort(group, kind="stable"), first, reward, done,
-            terminated, truncated, starts, spec.gamma, floor_value,
-            spec.reward_floor is not None and spec.reward_floor > 0,
-        )
-        if status == BATCH_NON_FINITE_REWARD:
-            raise ValueError("DiscountedReturnToGo: the batch has NaN or infinite rewards; nothing was written.")
-        if status == BATCH_FLOOR_ABOVE_TERMINATION:
-            raise ValueError(
-                f"DiscountedReturnToGo: reward_floor={spec.reward_floor} > 0, but an episode terminated in this "
-                "batch. After a termination every reward is 0, below the floor, so the floor would over-estimate "
-                "the value of truncated episodes. Use reward_floor <= 0 on tasks that terminate; nothing was "
-                "written."
-            )
+            return torch.zeros(0, dtype=torch.long)  # nothing to store, as TorchRL's tensordict buffers do
+        group = None
+        try:
+            group, grouping, real = self._groups(data)
+            reward_entry, reward, done, terminated, truncated, starts = _read_steps(self.spec, data, num_rows)
+            if grouping == "trajectory" and len(row_shape):
+                _check_rows(group, row_shape[-1], real, self.spec.traj_key)
+            merged = np.argsort(group, kind="stable")
+            if real is not None:
+                merged = merged[real[merged]]
+            status, resolved = self._resolve(data, group, merged, reward, done, terminated, truncated, starts)
+        except Exception:
+            self._drop_groups(None if group is None else np.unique(group))
+            raise
+        if status != BATCH_OK:
+            self._refuse(status, group)
+        (terminated_any, bound, ended_keys, ended_bounds, pending_keys, pending_rewards, num_unbounded) = resolved
         # Everything is validated; from here on the batch is accepted.
+        spec, first = self.spec, self._next_sequence
         feature_shape = reward_entry.shape[data.ndim:]
+        dtype = torch.float64 if reward_entry.dtype == torch.float64 else torch.float32
         if dtype == torch.float32:
             bound = narrow_down(bound)  # rounded toward -inf: narrowing never raises a bound
-        data.set(spec.bound_key, torch.from_numpy(bound).to(reward_entry.device).view(reward_entry.shape))
-        self._prepare_column(row_shape, feature_shape, dtype)
+        device = reward_entry.device
+        data.set(spec.bound_key, torch.from_numpy(bound).to(device).view(reward_entry.shape))
+        data.set(WRITE_SEQUENCE_KEY, torch.arange(first, first + num_rows, device=device).view(data.batch_size))
+        fresh = not self._storage.initialized
+        self._prepare_columns(row_shape, feature_shape, dtype)
         try:
             index = write(data)
         except BaseException:
-            # Whatever the storage kept of this batch, its episodes now have a gap: their earlier rows keep no
-            # bound rather than one stitched across it.
             self._drop_groups(np.unique(group))
             raise
         self._column_ready = True
         self._layout = (row_shape, feature_shape, dtype)
+        if fresh:
+            self._clear_columns(keep=index)  # the storage was just made: its other slots hold no rows yet
 
         # Where this batch landed, and the generation of each slot, for its rows whose episode goes on.
         if len(pending_keys) > len(self._pending_keys) - len(ended_keys):
@@ -246,21 +298,56 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._count_unbounded(num_unbounded, terminated_any)
         return index
 
+    def _resolve(self, data, group, merged, reward, done, terminated, truncated, starts):
+        spec = self.spec
+        (status, *resolved) = resolve_batch(
+            self._pending_keys, self._pending_rewards, group, merged, self._next_sequence, reward, done,
+            terminated, truncated, starts, spec.gamma, spec.floor_value,
+            math.nan if spec.reward_floor is None else spec.reward_floor,
+        )
+        return status, resolved
+
+    def _refuse(self, status: int, group: np.ndarray) -> None:
+        """Raises for a batch ``resolve_batch`` refused, after dropping what it makes untrustworthy."""
+        spec = self.spec
+        if status == BATCH_NON_FINITE_REWARD:
+            self._drop_groups(np.unique(group))
+            raise ValueError(
+                "DiscountedReturnToGo: the batch has NaN or infinite rewards; nothing was written, and the "
+                "unfinished episodes of its trajectories were closed without a bound."
+            )
+        if status == BATCH_FLOOR_ABOVE_TERMINATION:
+            reason = (
+                f"reward_floor={spec.reward_floor} > 0, but an episode terminated. After a termination every reward "
+                "is 0, below the floor, so the floor over-estimates the value of truncated episodes"
+            )
+        else:
+            reason = f"a reward in the batch is below reward_floor={spec.reward_floor}, so the floor is no floor"
+        self._refuted = (
+            f"DiscountedReturnToGo: {reason}. Every bound made with it was set to -inf and nothing is pending; this "
+            "transform refuses every later batch. Attach a new DiscountedReturnToGo with a true floor (<= every "
+            "reward, and <= 0 on a task that can terminate), or none."
+        )
+        self._reset_bookkeeping()
+        self._clear_columns()
+        raise ValueError(self._refuted)
+
     def end_episodes(self) -> None:
         """Closes every unfinished episode as truncated (e.g. before the collector's envs are reset): their
         transitions keep ``-inf``, or get the ``reward_floor`` bound, and nothing is left pending."""
         with self._lock:
             spec = self.spec
             if spec.reward_floor is not None and self.num_pending and self._layout is not None:
-                floor_value = spec.reward_floor / (1.0 - spec.gamma)
-                returns = truncated_returns(self._pending_keys, self._pending_rewards, spec.gamma, floor_value)
+                returns = truncated_returns(self._pending_keys, self._pending_rewards, spec.gamma, spec.floor_value)
                 self._fill(self._pending_keys, returns, *self._layout)
-            self._reset_bookkeeping()  # nothing pending: sequence numbers may start again
+            self._reset_bookkeeping()
 
     # ---------------------------------------------------------------- helpers
-    def _groups(self, data: TensorDictBase) -> tuple[np.ndarray, str]:
-        """One id per row (the trajectory id, or the env's position when there is none), and which."""
-        spec, shape = self.spec, data.shape
+    def _groups(self, data: TensorDictBase) -> tuple[np.ndarray, str, np.ndarray | None]:
+        """One id per row (the trajectory id, or the env's position when there is none), which of the two, and
+        which rows belong to an episode (``None``: all; TorchRL's ``split_trajs`` padding, flagged by
+        ``("collector", "mask")``, belongs to none)."""
+        spec, shape = self.spec, data.batch_size
         traj = None if spec.traj_key is None else data.get(spec.traj_key, None)
         grouping = "trajectory" if traj is not None else "position"
         if self._grouping is not None and grouping != self._grouping and self.num_pending:
@@ -269,28 +356,47 @@ class ReturnToGoWriter(RoundRobinWriter):
                 f"{'has' if traj is not None else 'lacks'} trajectory ids ({spec.traj_key}): the two kinds of ids "
                 "cannot be matched, so it was refused. Write every batch with trajectory ids, or none."
             )
+        mask = data.get(_MASK_KEY, None)
+        real = None if mask is None else _host(mask, bool)
+        if real is not None and len(real) != shape.numel():
+            raise ValueError(f"DiscountedReturnToGo expects one {_MASK_KEY} flag per transition, got shape "
+                             f"{tuple(mask.shape)} for a batch of shape {tuple(shape)}.")
         if traj is not None:
             if traj.numel() != shape.numel():
                 raise ValueError(
                     f"DiscountedReturnToGo expects one trajectory id per transition under {spec.traj_key}, got "
                     f"shape {tuple(traj.shape)} for a batch of shape {tuple(shape)}."
                 )
-            return _host(traj, np.int64), grouping
-        if len(shape) > 2:
-            raise ValueError(
-                f"DiscountedReturnToGo follows episodes by position when the data has no trajectory ids "
-                f"({spec.traj_key}), which needs [T] or [num_envs, T] batches; got {tuple(shape)}, whose "
-                "layout it cannot tell. Add trajectory ids (TorchRL collectors write them), or reshape."
-            )
+            group = _host(traj, np.int64)
+        else:
+            group = self._positions(data, shape)
+        return group, grouping, real
+
+    def _positions(self, data: TensorDictBase, shape: torch.Size) -> np.ndarray:
+        """Each row's env when the data has no trajectory ids: from :class:`~torchrl_lb.transforms.FlattenBatch`
+        if it flattened the batch, else from the ``[num_envs, T]`` layout."""
+        spec = self.spec
+        env = data.get(FLAT_ENV_KEY, None)
+        if env is not None:
+            group = _host(env, np.int64)
+            num_envs = int(group.max()) + 1
+        else:
+            if len(shape) > 2:
+                raise ValueError(
+                    f"DiscountedReturnToGo follows episodes by position when the data has no trajectory ids "
+                    f"({spec.traj_key}), which needs [T] or [num_envs, T] batches; got {tuple(shape)}, whose "
+                    "layout it cannot tell. Add trajectory ids (TorchRL collectors write them), or reshape."
+                )
+            steps = shape[-1] if len(shape) else 1
+            num_envs = shape.numel() // max(steps, 1)
+            group = np.repeat(np.arange(num_envs, dtype=np.int64), steps)
         if not self._warned_positions:
             self._warned_positions = True
             warnings.warn(
                 f"DiscountedReturnToGo: no trajectory ids ({spec.traj_key}) in the data; following episodes by "
                 "position: env i must be row i of every [num_envs, T] batch, and a flat batch is one env.",
-                stacklevel=6,
+                stacklevel=7,
             )
-        steps = shape[-1] if len(shape) else 1
-        num_envs = shape.numel() // max(steps, 1)
         if self._num_envs is not None and num_envs != self._num_envs and self.num_pending:
             raise ValueError(
                 f"DiscountedReturnToGo follows episodes by position (no {spec.traj_key} in the data) and had "
@@ -298,32 +404,58 @@ class ReturnToGoWriter(RoundRobinWriter):
                 "[num_envs, T] layout, or add trajectory ids."
             )
         self._num_envs = num_envs
-        return np.repeat(np.arange(num_envs, dtype=np.int64), steps), grouping
+        return group
 
-    def _prepare_column(self, row_shape: torch.Size, feature_shape: torch.Size, dtype: torch.dtype) -> None:
-        """Makes sure the storage holds the bound column before rows are written with it.
+    def _prepare_columns(self, row_shape: torch.Size, feature_shape: torch.Size, dtype: torch.dtype) -> None:
+        """Makes sure the storage holds the bound and sequence columns before rows are written with them.
 
-        A storage filled before the bound was added (e.g. restored from an older checkpoint) lacks it, and
-        TorchRL's tensor storage would create it filled with 0.0, which over-estimates with negative rewards:
-        it is created here with ``-inf`` (no bound) in every slot.
+        A storage filled before the bound was added (e.g. restored from an older checkpoint) lacks them, and
+        TorchRL's tensor storage would create them filled with 0, which over-estimates with negative rewards and
+        looks like a row of the writer's: they are created here with ``-inf`` (no bound) and ``-1`` in every slot.
         """
-        storage, key = self._storage, self.spec.bound_key
+        storage = self._storage
         if self._column_ready or not storage.initialized:
             return
-        if key not in storage.get(slice(0, 1)).keys(True, True):
-            shape = (storage.max_size, *row_shape, *feature_shape)
-            storage.set(torch.arange(storage.max_size), TensorDict(
-                {key: torch.full(shape, -math.inf, dtype=dtype)}, batch_size=shape[:1 + len(row_shape)],
-                device=_device(storage),
-            ), set_cursor=False)
-            if key not in storage.get(slice(0, 1)).keys(True, True):
+        present = set(storage.get(slice(0, 1)).keys(True, True))
+        if self.spec.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
+            rows = (storage.max_size, *row_shape)
+            storage.set(torch.arange(storage.max_size), TensorDict({
+                self.spec.bound_key: torch.full((*rows, *feature_shape), -math.inf, dtype=dtype),
+                WRITE_SEQUENCE_KEY: torch.full(rows, -1, dtype=torch.long),
+            }, batch_size=rows, device=_device(storage)), set_cursor=False)
+            present = set(storage.get(slice(0, 1)).keys(True, True))
+            if self.spec.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
                 raise RuntimeError(
                     f"DiscountedReturnToGo: this {type(storage).__name__} was filled without the bound column "
-                    f"{key!r} (e.g. restored from a checkpoint made before the bound was added) and cannot add "
-                    "one (memory-mapped files are fixed once written). Start from an empty buffer, or copy the "
-                    "rows into a new one."
+                    f"{self.spec.bound_key!r} (e.g. restored from a checkpoint made before the bound was added) and "
+                    "cannot add one (memory-mapped files are fixed once written). Start from an empty buffer, or "
+                    "copy the rows into a new one."
                 )
         self._column_ready = True
+
+    def _clear_columns(self, keep: torch.Tensor | int | None = None) -> None:
+        """Sets the bound of every slot of the storage (but the ``keep`` slots), stored or not yet, to ``-inf``
+        and its sequence number to ``-1``: a slot another writer of a shared storage counts in its length, but
+        never wrote, must not be sampled with whatever its memory held."""
+        storage = getattr(self, "_storage", None)
+        if storage is None or not storage.initialized:
+            return
+        template = storage.get(slice(0, 1))
+        columns = {key: value for key, value in ((self.spec.bound_key, -math.inf), (WRITE_SEQUENCE_KEY, -1))
+                   if key in template.keys(True, True)}
+        if not columns:
+            return
+        slots = torch.ones(storage.max_size, dtype=torch.bool)
+        if keep is not None:
+            slots[torch.as_tensor(keep, dtype=torch.long).reshape(-1).cpu()] = False
+        index = slots.nonzero().squeeze(-1)
+        if not len(index):
+            return
+        rows = (len(index), *template.batch_size[1:])
+        storage.set(index, TensorDict({
+            key: torch.full((*rows, *template.get(key).shape[len(rows):]), value, dtype=template.get(key).dtype)
+            for key, value in columns.items()
+        }, batch_size=rows, device=_device(storage)), set_cursor=False)
 
     def _fill(self, keys: np.ndarray, bounds: np.ndarray, row_shape: torch.Size, feature_shape: torch.Size,
               dtype: torch.dtype) -> None:
@@ -333,12 +465,15 @@ class ReturnToGoWriter(RoundRobinWriter):
         row_size = row_shape.numel()
         generations = self.generations_of(torch.from_numpy(keys[:, ADDRESS] // row_size)).numpy(force=True)
         values = bounds if dtype == torch.float64 else narrow_down(bounds)
-        # A view of the stored column (TorchRL's own ReplayBuffer.set_at_ writes through the same view).
-        column = self._storage.get(slice(None)).get(self.spec.bound_key)
-        if column.device.type == "cpu" and column.is_contiguous():
-            write_live(column.view(-1).numpy(), keys, values, generations)
+        # Views of the stored columns (TorchRL's own ReplayBuffer.set_at_ writes through the same views).
+        stored = self._storage.get(slice(None))
+        column, sequence = stored.get(self.spec.bound_key), stored.get(WRITE_SEQUENCE_KEY)
+        if column.device.type == "cpu" and column.is_contiguous() and sequence.is_contiguous():
+            write_live(column.view(-1).numpy(), sequence.view(-1).numpy(), keys, values, generations)
             return
-        live = torch.from_numpy((generations == keys[:, GENERATION]) & (keys[:, GENERATION] >= 0))
+        held = sequence.reshape(-1)[torch.from_numpy(keys[:, ADDRESS]).to(sequence.device)].numpy(force=True)
+        live = torch.from_numpy((generations == keys[:, GENERATION]) & (keys[:, GENERATION] >= 0)
+                                & (held == keys[:, SEQUENCE]))
         slots, within = keys[live.numpy(), ADDRESS] // row_size, keys[live.numpy(), ADDRESS] % row_size
         index = torch.from_numpy(slots)
         if len(row_shape):
@@ -347,8 +482,12 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._storage.set(index, TensorDict({self.spec.bound_key: patch}, batch_size=[len(slots)]),
                           set_cursor=False)
 
-    def _drop_groups(self, groups: np.ndarray) -> None:
-        """Forgets the unfinished episodes of ``groups``: their stored rows keep ``-inf``."""
+    def _drop_groups(self, groups: np.ndarray | None) -> None:
+        """Forgets the unfinished episodes of ``groups`` (``None``: of every group): their stored rows keep
+        ``-inf``."""
+        if groups is None:
+            self._reset_bookkeeping()
+            return
         keep = ~np.isin(self._pending_keys[:, GROUP], groups)
         self._pending_keys, self._pending_rewards = self._pending_keys[keep], self._pending_rewards[keep]
 
@@ -388,6 +527,25 @@ class ReturnToGoWriter(RoundRobinWriter):
 class TensorDictReturnToGoWriter(ReturnToGoWriter, TensorDictRoundRobinWriter):
     """:class:`ReturnToGoWriter` for tensordict buffers: also writes each row's ``"index"``, as
     :class:`~torchrl.data.TensorDictRoundRobinWriter` does (the default writer of ``TensorDictReplayBuffer``)."""
+
+
+def _check_rows(group: np.ndarray, steps: int, real: np.ndarray | None, traj_key) -> None:
+    """Refuses a batch of ``[rows, steps]`` items in which one trajectory id spans several rows of the env dim:
+    TorchRL's collectors and ``split_trajs`` never write that, but ``split_trajs`` output written without its
+    ``("collector", "mask")`` does, as its padding has trajectory id 0 (which would join a real trajectory)."""
+    ids = group.reshape(-1, steps)
+    rows = np.broadcast_to(np.arange(ids.shape[0])[:, None], ids.shape)
+    if real is not None:
+        keep = real.reshape(ids.shape)
+        ids, rows = ids[keep], rows[keep]
+    ids, rows = ids.reshape(-1), rows.reshape(-1)
+    if len(np.unique(ids)) != len(np.unique(ids * (rows.max(initial=0) + 1) + rows)):
+        raise ValueError(
+            f"DiscountedReturnToGo: a trajectory id ({traj_key}) spans several rows of this [rows, time] batch, "
+            "which TorchRL's collectors never write (one trajectory per env row), so its episodes cannot be told "
+            "apart; nothing was written. split_trajs output must keep its ('collector', 'mask'), whose padding "
+            "has trajectory id 0; a time-major batch should be written flat (reshape(-1)), in time order."
+        )
 
 
 def _read_steps(spec: DiscountedReturnToGo, data: TensorDictBase, num_rows: int) -> tuple:

@@ -1,14 +1,17 @@
 """The lower-bounded TD(0) target, ``y <- (1 - alpha) * y + alpha * max(f, y)`` (paper, Eq. 5 and 6)."""
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, fields
+from typing import Any
 
 import torch
-from tensordict import NestedKey, TensorDictBase
+from tensordict import NestedKey, TensorDictBase, unravel_key
 from torchrl.objectives.value import TD0Estimator
 
 from torchrl_lb._keys import BOUND_KIND_KEY, BOUND_KIND_NAMES, LOWER_BOUND_KEY
+from torchrl_lb._rounding import round_down_to
 from torchrl_lb.objectives.clipped import ClippedTDEstimator
 
 __all__ = ["LowerBoundedTDEstimator"]
@@ -39,8 +42,13 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
     bound exceeds the target (the paper's Figures 5 and 7).
 
     A bound of ``NaN`` or ``+inf`` would make the loss NaN whatever ``alpha`` is: each batch is checked (one
-    reduction and a host sync) and such a batch raises. A bound wider than the target's dtype is narrowed
-    toward ``-inf``, so that it never rises.
+    reduction and a host sync) and such a batch raises. A bound in another floating dtype than the target's is
+    converted toward ``-inf``, so that it never rises (float32 to bfloat16, float16 to bfloat16, ...).
+
+    :func:`~torchrl_lb.lower_bound` records what the buffer's bounds were made with (:attr:`made_with`: the
+    discount, and the reward, done and termination keys the loss must read). Each call compares them with the
+    estimator's own, so that a later ``loss.set_keys(terminated=...)``, or a ``loss.to(torch.bfloat16)`` that
+    rounds the discount (0.99 becomes 0.98828125), is refused rather than bounding another objective.
 
     Keyword Args:
         gamma (float): the discount.
@@ -92,6 +100,10 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
         self.require_bound = bool(require_bound)
         self.diagnostics: dict[str, torch.Tensor] = {}
         self._warned_missing = False
+        #: What the bounds were made with (set by :func:`~torchrl_lb.lower_bound`): ``gamma``, and for each of
+        #: ``reward``, ``done`` and ``terminated`` the keys (relative to ``"next"``) the estimator may read.
+        self.made_with: dict[str, Any] | None = None
+        self._checked: tuple | None = None  # the keys and discount dtype last found to match made_with
 
     def value_estimate(
         self,
@@ -100,6 +112,7 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
         next_value: torch.Tensor | None = None,
         **kwargs,
     ) -> torch.Tensor:
+        self._check_made_with()
         target = super().value_estimate(
             tensordict, target_params=target_params, next_value=next_value, **kwargs
         )
@@ -122,7 +135,7 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
                 )
             self.diagnostics = {}
             return target
-        bound = _as_lower_bound(_shaped_like(bound, target, self.tensor_keys.lower_bound), target.dtype)
+        bound = round_down_to(_shaped_like(bound, target, self.tensor_keys.lower_bound), target.dtype)
         if not bool((bound < torch.inf).all()):  # NaN or +inf: the loss would be NaN, whatever alpha
             raise ValueError(
                 f"LowerBoundedTDEstimator: the batch carries NaN or +inf bounds under {self.tensor_keys.lower_bound!r} "
@@ -140,6 +153,33 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
             for code, name in BOUND_KIND_NAMES.items():
                 self.diagnostics[f"frac_{name}_bound_higher"] = (higher & (kind == code)).float().mean()
         return bounded_target
+
+    def _check_made_with(self) -> None:
+        """Refuses keys or a discount that are no longer those the bounds were made with (cheap: the keys are
+        compared each call, the discount once per dtype)."""
+        if self.made_with is None:
+            return
+        keys = self.tensor_keys
+        current = (keys.reward, keys.done, keys.terminated, self.gamma.dtype)
+        if current == self._checked:
+            return
+        for name in ("reward", "done", "terminated"):
+            key, allowed = unravel_key(getattr(keys, name)), self.made_with[name]
+            if key not in allowed:
+                raise ValueError(
+                    f"LowerBoundedTDEstimator: the loss reads its {name} from ('next', {key!r}), but the stored bounds "
+                    f"were made with {' or '.join(map(repr, allowed))}: the bound would be the return of another "
+                    f"objective. Use the same key for both (loss.set_keys({name}=...), or the bound-making transform's "
+                    f"{name}_key)."
+                )
+        gamma, made = float(self.gamma), self.made_with["gamma"]
+        if not math.isclose(gamma, made, rel_tol=1e-6):
+            raise ValueError(
+                f"LowerBoundedTDEstimator: the loss now discounts with gamma={gamma} ({self.gamma.dtype}), but the "
+                f"bounds were made with gamma={made}: a {self.gamma.dtype} copy of the discount bounds another "
+                "objective. Keep the value estimator in float32 or float64 (cast the networks only)."
+            )
+        self._checked = current
 
     @staticmethod
     def _diagnose(bound: torch.Tensor, before: torch.Tensor, after: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -168,12 +208,3 @@ def _shaped_like(value: torch.Tensor, target: torch.Tensor, key: NestedKey) -> t
         "dim, one bound per target entry. A team's mixed value (QMixerLoss) takes one bound per transition, "
         "shaped like the global reward, not one per agent."
     )
-
-
-def _as_lower_bound(bound: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
-    """``bound`` in ``dtype``, rounded toward ``-inf`` when that is narrower, so that a bound never rises."""
-    narrow = bound.to(dtype)
-    if not bound.is_floating_point() or torch.finfo(dtype).bits >= torch.finfo(bound.dtype).bits:
-        return narrow
-    too_high = narrow.to(bound.dtype) > bound
-    return torch.where(too_high, torch.nextafter(narrow, torch.full_like(narrow, -torch.inf)), narrow)

@@ -31,6 +31,7 @@ from torchrl.objectives.value import TD0Estimator
 from torchrl_lb._keys import BOUND_KIND_KEY, LOWER_BOUND_KEY
 from torchrl_lb.objectives.clipped import ClippedTDEstimator
 from torchrl_lb.objectives.estimator import LowerBoundedTDEstimator
+from torchrl_lb.transforms.multi_step import KeepNextTermination
 from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
 __all__ = ["lower_bound", "install_estimator", "SUPPORTED_LOSSES", "SELECTING_LOSSES"]
@@ -100,9 +101,15 @@ def lower_bound(
         loss: one of :data:`SUPPORTED_LOSSES`, using TD(0) targets.
         bounds: the replay buffer (or its transform) that writes the bounds. Every transform in it that has a
             discount (``DiscountedReturnToGo``, ``MultiStepTransform``), and the buffer itself if it makes bounds
-            (``HindsightReplayBuffer``), must use the loss's, and the bound key
-            must be the one its bound-making transforms write; a mismatch raises, since it would bound a
-            different objective or nothing at all. If it makes bounds, a batch without one raises.
+            (``HindsightReplayBuffer``), must use the loss's; the loss must read the reward, done and
+            termination keys the bounds were made with (n-step: the termination flag
+            :class:`~torchrl_lb.transforms.KeepNextTermination` gathers), and must not standardise rewards
+            (``average_rewards``); the bound key must be the one its bound-making transforms write; the buffer's
+            writer must be the one :meth:`~torchrl_lb.DiscountedReturnToGo.attach` installed, and no sample-time
+            transform may rewrite the reward or drop the bound. A mismatch raises, since it would bound a
+            different objective or nothing at all. The estimator checks the keys and the discount again on
+            every call (:attr:`LowerBoundedTDEstimator.made_with`). If it makes bounds, a batch without one
+            raises.
 
     Keyword Args:
         alpha (float): mixing weight of Eq. 6, in ``[0, 1]``. Defaults to ``1``: ``y <- max(f, y)``.
@@ -127,11 +134,15 @@ def lower_bound(
             "MultiStepTransform)."
         )
     gamma = float(current.gamma)
+    if current.average_rewards:
+        raise ValueError(
+            f"{type(loss).__name__}'s value estimator standardises the rewards of each batch (average_rewards=True), "
+            "so its target is not in the units of a return the buffer can bound. Use average_rewards=False."
+        )
     transforms = list(_transforms_of(bounds))
-    if isinstance(bounds, ReplayBuffer):
-        for transform in transforms:
-            if isinstance(transform, DiscountedReturnToGo) and transform.writer is None:
-                raise RuntimeError(transform.NOT_ATTACHED_ERR)
+    for transform in transforms:
+        if isinstance(transform, DiscountedReturnToGo) and (isinstance(bounds, ReplayBuffer) or transform.writer):
+            transform.check_buffer()  # attached, with its writer, and no sample-time reward rewrite
     _check_discounts(gamma, transforms)
     bound_key = _bound_key(bound_key, transforms)
     kind_key = next((t.bound_kind_key for t in transforms if hasattr(t, "bound_kind_key")), BOUND_KIND_KEY)
@@ -147,6 +158,10 @@ def lower_bound(
             )
         read = {name: _under_next(key) for name, key in sources.items()}
     install_estimator(loss, LowerBoundedTDEstimator, alpha=alpha, require_bound=makes_bounds, keys=read)
+    made_with = _made_with(gamma, transforms)
+    if made_with is not None:
+        loss.value_estimator.made_with = made_with
+        loss.value_estimator._check_made_with()  # the keys the loss reads now
     moved = {sources[name]: read[name] for name in sources if read[name] != sources[name]}
     previous = _COPY_HOOKS.pop(loss, None)
     if previous is not None:  # one copy hook per loss: a re-install replaces it
@@ -255,6 +270,40 @@ def _bound_key(requested: NestedKey | None, transforms: list[Transform]) -> Nest
             "see a bound."
         )
     return requested
+
+
+def _made_with(gamma: float, transforms: list[Transform]) -> dict[str, Any] | None:
+    """The discount and the keys (relative to ``"next"``) a loss must read to be bounded by ``transforms``'
+    bounds: the reward, done and termination keys of every bound maker (the n-step termination flag
+    :class:`KeepNextTermination` gathers from its termination key is allowed too); ``None`` if none makes
+    bounds."""
+    makers = [t for t in transforms if hasattr(t, "bound_key") and hasattr(t, "terminated_key")]
+    if not makers:
+        return None
+    allowed: dict[str, set] = {}
+    for maker in makers:
+        keys = {"reward": {maker.reward_key}, "done": {maker.done_key}, "terminated": {maker.terminated_key}}
+        keys["terminated"] |= {_under_next(t.out_key) for t in transforms if isinstance(t, KeepNextTermination)
+                               and _under_next(t.terminated_key) == unravel_key(maker.terminated_key)}
+        for name, full in keys.items():
+            relative = {_relative_to_next(key, maker, name) for key in full}
+            allowed[name] = relative if name not in allowed else allowed[name] & relative
+    for name, keys in allowed.items():
+        if not keys:
+            raise ValueError(f"The buffer's bound makers read their {name} from different keys: no loss can read "
+                             "the one all their bounds were made with.")
+    return {"gamma": float(next(t.gamma for t in makers)), **{name: tuple(keys) for name, keys in allowed.items()}}
+
+
+def _relative_to_next(key: NestedKey, maker: Any, name: str) -> NestedKey:
+    """``("next", *rest)`` as the ``rest`` a TorchRL value estimator names it (it reads ``("next", key)``)."""
+    key = unravel_key(key)
+    if not isinstance(key, tuple) or key[0] != "next" or len(key) < 2:
+        raise ValueError(
+            f"{type(maker).__name__} reads its {name} from {key!r}, outside 'next', where TorchRL's losses never "
+            "read it: no loss target can be bounded by its bounds."
+        )
+    return key[1] if len(key) == 2 else key[1:]
 
 
 def _check_discounts(gamma: float, transforms: list[Transform]) -> None:

@@ -17,7 +17,7 @@ from numba import njit
 
 __all__ = [
     "GROUP", "SEQUENCE", "ADDRESS", "GENERATION", "NUM_KEYS", "RUNNING", "TRUNCATED", "TERMINATED",
-    "BATCH_OK", "BATCH_NON_FINITE_REWARD", "BATCH_FLOOR_ABOVE_TERMINATION",
+    "BATCH_OK", "BATCH_NON_FINITE_REWARD", "BATCH_FLOOR_ABOVE_TERMINATION", "BATCH_REWARD_BELOW_FLOOR",
     "narrow_down", "place_new_rows", "resolve_batch", "truncated_returns", "write_live",
 ]
 
@@ -27,19 +27,82 @@ NUM_KEYS = 4
 #: End codes of a row: its episode goes on, ends by time limit, or terminates here.
 RUNNING, TRUNCATED, TERMINATED = 0, 1, 2
 
+#: Unit roundoff of float64, and a margin for results near the bottom of its range (where the error-free
+#: transformations below stop being exact).
+_U = 2.0 ** -53
+_TINY = 2.0 ** -1000
+_SPLIT = 134217729.0  # 2 ** 27 + 1, Veltkamp's splitter
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _two_product_error(a: float, b: float, product: float) -> float:
+    """``a * b - product`` exactly, where ``product = fl(a * b)`` (Dekker's algorithm, no FMA needed)."""
+    t = _SPLIT * a
+    a_hi = t - (t - a)
+    a_lo = a - a_hi
+    t = _SPLIT * b
+    b_hi = t - (t - b)
+    b_lo = b - b_hi
+    return ((a_hi * b_hi - product) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _two_sum_error(a: float, b: float, total: float) -> float:
+    """``a + b - total`` exactly, where ``total = fl(a + b)`` (Knuth's TwoSum)."""
+    b_virtual = total - a
+    return (a - (total - b_virtual)) + (b - b_virtual)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _discount_step(reward: float, gamma: float, ret: float, correction: float, spread: float):
+    """One step of ``G_t = r_t + gamma * G_{t+1}`` in float64, with the exact rounding error of the step.
+
+    ``ret`` is the computed return, ``correction`` an estimate of ``exact - ret`` (the rounding errors of every
+    step so far, carried exactly up to float64 rounding of the correction itself), ``spread`` the sum of their
+    magnitudes, which bounds how wrong ``correction`` can be (see :func:`_round_down`)."""
+    product = gamma * ret
+    product_error = _two_product_error(gamma, ret, product)
+    total = reward + product
+    sum_error = _two_sum_error(reward, product, total)
+    correction = gamma * correction + product_error + sum_error
+    spread = gamma * spread + abs(product_error) + abs(sum_error)
+    return total, correction, spread
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _round_down(ret: float, correction: float, spread: float, steps: int) -> float:
+    """The largest float64 at or below the exact return, from :func:`_discount_step`'s running values.
+
+    The exact return is ``ret + correction + e`` with ``|e| <= margin``: each of the ``3 * steps`` float64
+    operations on the correction errs by at most ``_U`` times a term bounded by ``spread``, summed over at most
+    ``steps`` steps. When every step was exact (``spread == 0``) the computed return is the exact one."""
+    if spread == 0.0:
+        return ret
+    margin = (4.0 * steps + 8.0) * _U * spread + _TINY * (steps + 1)
+    high = ret + correction
+    low = _two_sum_error(ret, correction, high)  # ret + correction == high + low exactly
+    rest = low - margin
+    rest = rest - 4.0 * _U * abs(rest) - _TINY  # below fl(low - margin)'s own rounding
+    value = high + rest
+    if _two_sum_error(high, rest, value) < 0.0:
+        value = np.nextafter(value, -np.inf)
+    return value
+
 
 @njit(cache=True, nogil=True)
 def truncated_returns(keys: np.ndarray, rewards: np.ndarray, gamma: float, truncation_value: float) -> np.ndarray:
     """Returns of rows sorted by group (each in time order) whose episodes are all cut at their group's last
-    row, the tail closed by ``truncation_value``."""
+    row, the tail closed by ``truncation_value`` (itself a lower bound), each rounded toward ``-inf``."""
     count = keys.shape[0]
     out = np.empty(count, dtype=np.float64)
-    ret = 0.0
+    ret = correction = spread = 0.0
+    steps = 0
     for k in range(count - 1, -1, -1):
         if k == count - 1 or keys[k + 1, GROUP] != keys[k, GROUP]:
-            ret = truncation_value
-        ret = rewards[k] + gamma * ret
-        out[k] = ret
+            ret, correction, spread, steps = truncation_value, 0.0, 0.0, 0
+        ret, correction, spread = _discount_step(rewards[k], gamma, ret, correction, spread)
+        steps += 1
+        out[k] = _round_down(ret, correction, spread, steps)
     return out
 
 
@@ -70,16 +133,20 @@ def place_new_rows(pending_keys: np.ndarray, first: int, slots: np.ndarray, gene
 
 
 @njit(cache=True, nogil=True)
-def write_live(column: np.ndarray, keys: np.ndarray, values: np.ndarray, generations: np.ndarray) -> None:
+def write_live(column: np.ndarray, sequence: np.ndarray, keys: np.ndarray, values: np.ndarray,
+               generations: np.ndarray) -> None:
     """Writes ``values[k]`` at flat address ``keys[k, ADDRESS]`` of ``column`` where the row's slot still has
-    the generation it was stored with (``generations[k]``, read just now)."""
+    the generation it was stored with (``generations[k]``, read just now) and still holds the row the writer
+    stored there (its sequence number, ``sequence[address]``: a row written around the writer, by
+    ``rb[i] = ...``, carries -1)."""
     for k in range(keys.shape[0]):
-        if keys[k, GENERATION] >= 0 and generations[k] == keys[k, GENERATION]:
-            column[keys[k, ADDRESS]] = values[k]
+        address = keys[k, ADDRESS]
+        if keys[k, GENERATION] >= 0 and generations[k] == keys[k, GENERATION] and sequence[address] == keys[k, SEQUENCE]:
+            column[address] = values[k]
 
 
 #: What :func:`resolve_batch` found wrong with a batch, before changing anything.
-BATCH_OK, BATCH_NON_FINITE_REWARD, BATCH_FLOOR_ABOVE_TERMINATION = 0, 1, 2
+BATCH_OK, BATCH_NON_FINITE_REWARD, BATCH_FLOOR_ABOVE_TERMINATION, BATCH_REWARD_BELOW_FLOOR = 0, 1, 2, 3
 
 
 @njit(cache=True, nogil=True)
@@ -96,7 +163,7 @@ def resolve_batch(
     starts: np.ndarray,
     gamma: float,
     truncation_value: float,
-    positive_floor: bool,
+    reward_floor: float,
 ):
     """Bounds for every episode that ends in a new batch, from its flat entries and the rows still pending.
 
@@ -104,7 +171,8 @@ def resolve_batch(
         pending_keys, pending_rewards: stored rows whose episode had not ended, sorted by group, each group
             in time order.
         group: the new rows' groups (trajectory or env; each group in time order, groups may interleave).
-        order: a stable argsort of ``group`` (NumPy's radix sort is much faster than numba's merge sort).
+        order: the new rows that belong to an episode, in a stable order by group (NumPy's radix argsort is
+            much faster than numba's merge sort); the others (padding) get no bound and are not followed.
         first: the sequence number of the first new row (the others follow).
         reward, done: the new rows' rewards (any numeric dtype) and done flags.
         terminated, truncated: termination and truncation flags, or empty when absent: termination is then
@@ -112,21 +180,25 @@ def resolve_batch(
         starts: the rows that begin an episode (empty when absent): whatever came before them in their group
             and had not ended is closed as truncated.
         gamma: the discount.
-        truncation_value: ``r_min / (1 - gamma)`` closes a truncated episode's tail; NaN gives it no bound.
-        positive_floor: ``r_min > 0``, which a termination contradicts.
+        truncation_value: ``r_min / (1 - gamma)`` (rounded down) closes a truncated episode's tail; NaN gives it
+            no bound.
+        reward_floor: ``r_min`` (NaN when there is none): a reward below it, or a termination when it is
+            positive, contradicts it.
 
     Returns:
         a status (``BATCH_OK``, or what is wrong with the batch: then nothing else is meaningful), whether a row
         terminated, the new rows' bounds (``-inf`` where the episode goes on, or was truncated without a
         floor), the keys and bounds of the pending rows whose episode ended, the keys and rewards of the rows
         still pending (sorted by group, each group in time order; new rows with address and generation -1),
-        and how many rows were closed without a bound.
+        and how many rows were closed without a bound. Every bound is rounded toward ``-inf`` from the exact
+        discounted return of the float64 rewards (:func:`_round_down`).
     """
-    num_old, num_new = pending_keys.shape[0], group.shape[0]
+    num_old, num_new, num_merged = pending_keys.shape[0], group.shape[0], order.shape[0]
     rewards = np.empty(num_new, dtype=np.float64)
     code = np.empty(num_new, dtype=np.int8)
     any_terminated = False
     total = 0.0
+    below_floor = False
     for m in range(num_new):
         rewards[m] = np.float64(reward[m])
         total += rewards[m]
@@ -138,22 +210,26 @@ def resolve_batch(
             terminal = done[m]
         any_terminated |= terminal
         code[m] = TERMINATED if terminal else (TRUNCATED if done[m] else RUNNING)
+    for j in range(num_merged):
+        below_floor |= rewards[order[j]] < reward_floor  # False when there is no floor (NaN)
     no_keys = np.zeros((0, NUM_KEYS), dtype=np.int64)
     no_values = np.zeros(0, dtype=np.float64)
     if not np.isfinite(total):
         return BATCH_NON_FINITE_REWARD, any_terminated, no_values, no_keys, no_values, no_keys, no_values, 0
-    if positive_floor and any_terminated:
+    if below_floor:
+        return BATCH_REWARD_BELOW_FLOOR, any_terminated, no_values, no_keys, no_values, no_keys, no_values, 0
+    if reward_floor > 0 and any_terminated:
         return BATCH_FLOOR_ABOVE_TERMINATION, any_terminated, no_values, no_keys, no_values, no_keys, no_values, 0
 
     # Merge the new rows, stably sorted by group, into the sorted pending ones: source[k] is a pending row
     # (>= 0) or new row m (encoded -m - 1).
-    count = num_old + num_new
+    count = num_old + num_merged
     source = np.empty(count, dtype=np.int64)
     row_group = np.empty(count, dtype=np.int64)
     row_code = np.empty(count, dtype=np.int8)
     i = j = 0
     for k in range(count):
-        if j == num_new or (i < num_old and pending_keys[i, GROUP] <= group[order[j]]):
+        if j == num_merged or (i < num_old and pending_keys[i, GROUP] <= group[order[j]]):
             source[k], row_group[k], row_code[k] = i, pending_keys[i, GROUP], RUNNING
             i += 1
         else:
@@ -169,22 +245,25 @@ def resolve_batch(
     ended_bound = np.empty(num_old, dtype=np.float64)
     running = np.empty(count, dtype=np.bool_)
     num_ended = num_running = num_unbounded = 0
-    ret, closed, valid = 0.0, False, False
+    ret, correction, spread, steps, closed, valid = 0.0, 0.0, 0.0, 0, False, False
     for k in range(count - 1, -1, -1):
         if k == count - 1 or row_group[k + 1] != row_group[k] or row_code[k] != RUNNING:
             closed = row_code[k] != RUNNING
             has_tail = row_code[k] == TRUNCATED and not np.isnan(truncation_value)
             valid = row_code[k] == TERMINATED or has_tail
             ret = truncation_value if has_tail else 0.0
+            correction, spread, steps = 0.0, 0.0, 0
         src = source[k]
-        ret = (pending_rewards[src] if src >= 0 else rewards[-src - 1]) + gamma * ret
+        ret, correction, spread = _discount_step(pending_rewards[src] if src >= 0 else rewards[-src - 1], gamma,
+                                                 ret, correction, spread)
+        steps += 1
         running[k] = not closed
         if not closed:
             num_running += 1
             continue
         if not valid:
             num_unbounded += 1
-        bound = ret if valid else -np.inf
+        bound = _round_down(ret, correction, spread, steps) if valid else -np.inf
         if src >= 0:
             ended[num_ended], ended_bound[num_ended] = src, bound
             num_ended += 1

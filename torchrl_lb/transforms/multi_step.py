@@ -21,10 +21,13 @@ For a buffer, :func:`multi_step_transforms` gives the three in the order to appe
 """
 from __future__ import annotations
 
+import torch
 from tensordict import NestedKey, TensorDictBase, unravel_key
 from torchrl.data import DEFAULT_DONE_KEYS
 from torchrl.envs import MultiStepTransform
 from torchrl.envs.transforms import Transform
+
+from torchrl_lb._keys import FLAT_ENV_KEY
 
 __all__ = ["FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY", "ResettableMultiStep",
            "multi_step_transforms"]
@@ -35,13 +38,25 @@ N_STEP_TERMINATED_KEY = "n_step_terminated"
 
 class FlattenBatch(Transform):
     """Replay-buffer transform: writes a ``[N, T]`` batch as ``N * T`` rows (env-major, each env's rows in time
-    order). Place it before the MultiStep transform in the buffer's list (a ``Compose`` inverts in reverse)."""
+    order). Place it before the MultiStep transform in the buffer's list (a ``Compose`` inverts in reverse).
 
-    def __init__(self) -> None:
+    Flat rows no longer say which env they came from. A batch without trajectory ids (``traj_key``; e.g.
+    ``env.rollout`` output) therefore gets each row's env (its index over the leading dims) under
+    :data:`~torchrl_lb._keys.FLAT_ENV_KEY`, by which :class:`~torchrl_lb.DiscountedReturnToGo` follows its
+    episodes; env ``i`` must be row ``i`` of every batch, as for any batch followed by position."""
+
+    def __init__(self, traj_key: NestedKey = ("collector", "traj_ids")) -> None:
         super().__init__(in_keys=[], out_keys=[])
+        self.traj_key = unravel_key(traj_key)
 
     def _inv_call(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
-        return None if tensordict is None else tensordict.reshape(-1)
+        if tensordict is None:
+            return None
+        if tensordict.ndim and self.traj_key not in tensordict.keys(True):
+            steps = tensordict.batch_size[-1]
+            envs = torch.arange(tensordict.batch_size[:-1].numel(), device=tensordict.device)
+            tensordict.set(FLAT_ENV_KEY, envs.repeat_interleave(steps).view(tensordict.batch_size))
+        return tensordict.reshape(-1)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         return tensordict

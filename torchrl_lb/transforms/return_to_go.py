@@ -21,7 +21,10 @@ from __future__ import annotations
 
 import math
 import weakref
+from fractions import Fraction
 from typing import Any
+
+import torch
 
 from tensordict import NestedKey, TensorDictBase, unravel_key
 from torchrl.data.replay_buffers import ReplayBuffer
@@ -30,7 +33,7 @@ from torchrl.data.replay_buffers.storages import TensorStorage
 from torchrl.data.replay_buffers.writers import RoundRobinWriter, TensorDictRoundRobinWriter
 from torchrl.envs.transforms import Compose, ExcludeTransform, MultiStepTransform, SelectTransform, Transform
 
-from torchrl_lb._keys import LOWER_BOUND_KEY
+from torchrl_lb._keys import LOWER_BOUND_KEY, WRITE_SEQUENCE_KEY
 from torchrl_lb.data.writers import ReturnToGoWriter, TensorDictReturnToGoWriter
 
 __all__ = ["DiscountedReturnToGo"]
@@ -78,8 +81,13 @@ class DiscountedReturnToGo(Transform):
             first termination). Without it, a task whose episodes never terminate gets no bound at all: the
             writer warns once about that.
 
-    Bounds are float32 (float64 for float64 rewards), rounded toward ``-inf`` from the float64 return, so that
-    narrowing never raises one.
+    Bounds are float32 (float64 for float64 rewards), rounded toward ``-inf`` from the exact discounted return
+    of the stored rewards (the float64 recursion tracks its own rounding errors), so that no precision on the way
+    raises one.
+
+    What a bound is made with (:meth:`made_with`: gamma, the reward, done and termination keys, the floor) is
+    saved with the buffer's state and compared on load, and :func:`~torchrl_lb.lower_bound` compares it with
+    the loss's discount and keys.
 
     Where rows land in storage is known only to the buffer's writer, so the bookkeeping runs there:
     :meth:`attach` adds this transform to a buffer and installs a
@@ -95,8 +103,13 @@ class DiscountedReturnToGo(Transform):
 
     A sample-time transform of the same buffer that rewrites the reward (``RewardScaling``, ``RewardClipping``
     on ``("next", "reward")``) would leave the bound in the units of the stored reward, and one that drops the
-    bound key would hide it: both are refused. Transform the reward at write time instead
+    bound key would hide it: both are refused, whenever they are added (at the next write, sample or
+    :func:`~torchrl_lb.lower_bound`). Transform the reward at write time instead
     (``rb.append_transform(t, invert=True)``): the bound then follows, as it is computed on the stored rows.
+
+    ``rb[i] = rows`` (TorchRL's ``__setitem__``, which runs this transform's ``inv`` but not the writer) stores the
+    rows with no bound, and they are never back-filled. Replacing the writer after :meth:`attach`
+    (``rb.set_writer``) is refused at the next write or sample.
 
     Examples:
         >>> import torch
@@ -168,8 +181,31 @@ class DiscountedReturnToGo(Transform):
         #: The one-step reward as stored: ``("next", "original_reward")`` next to a MultiStepTransform.
         self.read_reward_key = self.reward_key
         self._writer: ReturnToGoWriter | None = None
+        self._buffer: weakref.ref | None = None  # the buffer attached to, whose writer must stay ours
         self._pipeline: weakref.ref | None = None  # the buffer's transforms, checked when they change
         self._checked_pipeline: tuple[int, ...] = ()
+
+    @property
+    def floor_value(self) -> float:
+        """``reward_floor / (1 - gamma)``, the value of a tail that earns the floor forever, rounded toward
+        ``-inf``; NaN without a floor."""
+        if self.reward_floor is None:
+            return math.nan
+        exact = Fraction(self.reward_floor) / (1 - Fraction(self.gamma))
+        value = float(exact)
+        return math.nextafter(value, -math.inf) if Fraction(value) > exact else value
+
+    def made_with(self) -> dict[str, Any]:
+        """What the bounds are made with: saved with the buffer's state, compared on load and by
+        :func:`~torchrl_lb.lower_bound`."""
+        def name(key):
+            return None if key is None else list(key) if isinstance(key, tuple) else [key]
+        return {
+            "gamma": self.gamma, "reward_floor": self.reward_floor, "reward_key": name(self.reward_key),
+            "done_key": name(self.done_key), "terminated_key": name(self.terminated_key),
+            "truncated_key": name(self.truncated_key), "traj_key": name(self.traj_key),
+            "init_key": name(self.init_key), "bound_key": name(self.bound_key),
+        }
 
     # ------------------------------------------------------------- attaching
     def attach(self, rb: ReplayBuffer) -> ReplayBuffer:
@@ -204,9 +240,10 @@ class DiscountedReturnToGo(Transform):
                       else ReturnToGoWriter)(self)
         new_writer.load_state_dict(writer.state_dict())  # the same cursor and write count
         rb.set_writer(new_writer)
-        self._writer, self._pipeline = new_writer, weakref.ref(rb.transform)
+        new_writer.forget_stored_bounds()  # rows stored before keep no bound, whatever they carried
+        self._writer, self._buffer, self._pipeline = new_writer, weakref.ref(rb), weakref.ref(rb.transform)
         self._checked_pipeline = ()
-        self._check_pipeline()
+        self.check_buffer()
         return rb
 
     @property
@@ -237,25 +274,57 @@ class DiscountedReturnToGo(Transform):
         raise ValueError(self.ENV_ERR)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        # Sampling reads the bound from storage as written: nothing to do.
+        # Sampling reads the bound from storage as written; the buffer is checked again, as a transform added
+        # since the last write could rewrite the reward.
+        if self._writer is not None:
+            self.check_buffer()
         return tensordict
 
     def __getstate__(self) -> dict[str, Any]:
         state = super().__getstate__()
-        state["_pipeline"] = None  # a weak reference; the check runs again on the next write
+        state["_pipeline"] = state["_buffer"] = None  # weak references; the checks run again on the next write
         state["_checked_pipeline"] = ()
         return state
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
-        # The rows pass unchanged: the writer computes their bounds once they are stored.
+        # The writer computes the rows' bounds once they are stored. Until then they carry none, and no writer's
+        # sequence number: rows that reach the storage around the writer (rb[i] = rows) stay so.
         if self.parent is not None:
             raise ValueError(self.ENV_ERR)
         if self._writer is None:
             raise RuntimeError(self.NOT_ATTACHED_ERR)
-        self._check_pipeline()
+        self.check_buffer()
+        if tensordict is None:  # swallowed by a transform that ran before (MultiStep's first, short batches)
+            return None
+        if not isinstance(tensordict, TensorDictBase):
+            raise TypeError(f"DiscountedReturnToGo writes TensorDicts, got {type(tensordict).__name__}.")
+        reward = tensordict.get(self.reward_key, None)
+        layout = self._writer.layout
+        if reward is not None or layout is not None:
+            dtype = layout[2] if layout is not None else (
+                torch.float64 if reward.dtype == torch.float64 else torch.float32)
+            shape = reward.shape if reward is not None else (*tensordict.batch_size, *layout[1])
+            tensordict.set(self.bound_key, torch.full(shape, -math.inf, dtype=dtype, device=tensordict.device))
+        tensordict.set(WRITE_SEQUENCE_KEY, torch.full(tensordict.batch_size, -1, dtype=torch.long,
+                                                      device=tensordict.device))
         return tensordict
 
     # ------------------------------------------------------------- pipeline
+    def check_buffer(self) -> None:
+        """Refuses a buffer whose writer was replaced since :meth:`attach`, or whose transforms rewrite the
+        reward or drop the bound when it is sampled (run at every write and sample, and by
+        :func:`~torchrl_lb.lower_bound`)."""
+        if self._writer is None:
+            raise RuntimeError(self.NOT_ATTACHED_ERR)
+        buffer = None if self._buffer is None else self._buffer()
+        if buffer is not None and buffer.writer is not self._writer:
+            raise RuntimeError(
+                f"The replay buffer's writer was replaced ({type(buffer.writer).__name__}) after "
+                "DiscountedReturnToGo.attach: rows written through it would get no bound, or bounds of other rows. "
+                "Set the writer before attaching, or attach a new DiscountedReturnToGo to a new buffer."
+            )
+        self._check_pipeline()
+
     def _check_pipeline(self) -> None:
         """Checks the buffer's other transforms, again whenever they change: which stored reward is the
         one-step one, and no sample-time rewrite of the reward or the bound."""
