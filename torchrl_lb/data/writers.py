@@ -254,7 +254,7 @@ class ReturnToGoWriter(RoundRobinWriter):
             merged = np.argsort(group, kind="stable")
             if real is not None:
                 merged = merged[real[merged]]
-            status, resolved = self._resolve(data, group, merged, reward, done, terminated, truncated, starts)
+            status, resolved = self._resolve(group, merged, reward, done, terminated, truncated, starts)
         except Exception:
             self._drop_groups(None if group is None else np.unique(group))
             raise
@@ -298,7 +298,9 @@ class ReturnToGoWriter(RoundRobinWriter):
         self._count_unbounded(num_unbounded, terminated_any)
         return index
 
-    def _resolve(self, data, group, merged, reward, done, terminated, truncated, starts):
+    def _resolve(self, group, merged, reward, done, terminated, truncated, starts) -> tuple[int, list]:
+        """:func:`~torchrl_lb.transforms.discounting.resolve_batch` on this writer's pending rows: its status,
+        and the rest of what it returns."""
         spec = self.spec
         (status, *resolved) = resolve_batch(
             self._pending_keys, self._pending_rewards, group, merged, self._next_sequence, reward, done,
