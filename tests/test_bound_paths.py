@@ -428,3 +428,66 @@ def test_rows_stored_before_attach_keep_no_bound(kind, tmp_path):
         return
     rb.extend(steps([2.0], [True]))
     assert bounds(rb) == [NEG_INF, NEG_INF, 2.0]
+
+
+# ------------------------------------------------------------------------------------------- the n-step recipe
+
+
+def _n_step_buffer(gamma: float = 0.5, n: int = 1) -> ReplayBuffer:
+    rb = ReplayBuffer(storage=LazyTensorStorage(16))
+    for transform in multi_step_transforms(n, gamma):
+        rb.append_transform(transform)
+    DiscountedReturnToGo(gamma).attach(rb)
+    return rb
+
+
+def _env_rows(rewards, terminated, traj=None) -> TensorDict:
+    """One env's ``[1, T]`` rows."""
+    return steps(rewards, terminated, traj=traj).unsqueeze(0)
+
+
+def test_n_step_recipe_stores_nothing_for_an_empty_batch():
+    rb = _n_step_buffer()
+    batch = torch.cat([_env_rows([1.0, 1.0], [False, False]), _env_rows([2.0, 2.0], [False, False])])
+    nothing = torch.zeros(2, dtype=torch.bool)
+    assert rb.extend(batch[nothing]).numel() == 0 and len(rb) == 0  # before anything (MultiStep has no window)
+    rb.extend(batch)
+    assert rb.extend(batch[nothing]).numel() == 0 and len(rb) == 2
+    rb.extend(batch)  # MultiStep's window is intact: its held-back rows and the new ones but the last
+    assert len(rb) == 6
+
+
+def test_n_step_state_round_trip_closes_the_episodes_multistep_held_back():
+    """MultiStep's held-back rows are not part of a saved state: the restored writer must not join its pending
+    episodes to the rows after them."""
+    rb = _n_step_buffer()
+    rb.extend(_env_rows([1.0, 1.0], [False, False], traj=[0, 0]))  # the second row is held back by MultiStep
+    restored = _n_step_buffer()
+    restored.load_state_dict(rb.state_dict())
+    restored.extend(_env_rows([3.0, 0.0], [True, False], traj=[0, 1]))
+    stored = restored[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    assert stored[0] == NEG_INF  # 2.5 would be stitched across the lost row (its true return is 2.25)
+
+
+def test_n_step_a_batch_refused_inside_multistep_closes_the_episodes():
+    rb = _n_step_buffer()
+    rb.extend(_env_rows([1.0, 1.0], [False, False]))
+    with pytest.raises(KeyError):  # TorchRL's MultiStep refuses a batch with other keys (trajectory ids now)
+        rb.extend(_env_rows([-4.0], [False], traj=[0]))
+    rb.extend(_env_rows([1.0, 1.0], [False, True]))
+    first = rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()[0]
+    assert first == NEG_INF  # 1.875 would be stitched across the refused -4 (true return 0.6875)
+
+
+@pytest.mark.parametrize("gamma,rewards,dtype", [
+    (0.75, [5e-324] * 3, torch.float64),  # subnormal rewards
+    (1e-200, [0.0, 0.0, -1.0], torch.float64),  # a product below float64's range
+    (1e-5, [0.0] * 70 + [-1.0], torch.float64),
+    (0.5, [1.0] + [0.0] * 1100 + [-1.0], torch.float64),  # the -1 underflows on its way back
+    (3.6e-240, [0.0, 0.0, -1.0], torch.float32),
+])
+def test_returns_near_underflow_are_rounded_down(gamma, rewards, dtype):
+    rb = DiscountedReturnToGo(gamma).attach(ReplayBuffer(storage=LazyTensorStorage(len(rewards))))
+    rb.extend(steps(rewards, [False] * (len(rewards) - 1) + [True], dtype=dtype))
+    first = rb[:][LOWER_BOUND_KEY].reshape(-1)[0].item()
+    assert Fraction(first) <= exact_returns(rewards, gamma)[0]

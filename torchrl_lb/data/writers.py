@@ -151,14 +151,18 @@ class ReturnToGoWriter(RoundRobinWriter):
                 f"Corrupt return-to-go writer state: pending keys of shape {tuple(keys.shape)} ({keys.dtype}) and "
                 f"rewards of shape {tuple(rewards.shape)}; expected [N, {NUM_KEYS}] int64 and [N]."
             )
-        self._pending_keys = keys.cpu().numpy().copy()
-        self._pending_rewards = rewards.cpu().numpy().astype(np.float64)
         self._next_sequence = int(state["next_sequence"])
-        self._grouping = state["grouping"] or None
-        self._num_envs = None if int(state["num_envs"]) < 0 else int(state["num_envs"])
         layout = state.get("layout") or []
         if layout:  # what end_episodes needs before the next write
             self._layout = (torch.Size(layout[0]), torch.Size(layout[1]), getattr(torch, layout[2]))
+        if self.spec.upstream_holds_rows:
+            # The rows a MultiStepTransform held back when the state was saved are not in it: the unfinished
+            # episodes would go on across them. They are closed without a bound.
+            return
+        self._pending_keys = keys.cpu().numpy().copy()
+        self._pending_rewards = rewards.cpu().numpy().astype(np.float64)
+        self._grouping = state["grouping"] or None
+        self._num_envs = None if int(state["num_envs"]) < 0 else int(state["num_envs"])
 
     def state_dict(self) -> dict[str, Any]:
         with self._lock:
@@ -242,6 +246,8 @@ class ReturnToGoWriter(RoundRobinWriter):
         """
         if self._refuted is not None:
             raise ValueError(self._refuted)
+        if self.spec.take_lost_rows():  # a batch failed in another write-time transform: its rows are gone
+            self._reset_bookkeeping()
         num_rows, row_size = data.batch_size.numel(), row_shape.numel()  # TensorDict.numel() is max(1, n)
         if num_rows == 0:
             return torch.zeros(0, dtype=torch.long)  # nothing to store, as TorchRL's tensordict buffers do

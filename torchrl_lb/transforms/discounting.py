@@ -32,6 +32,11 @@ RUNNING, TRUNCATED, TERMINATED = 0, 1, 2
 _U = 2.0 ** -53
 _TINY = 2.0 ** -1000
 _SPLIT = 134217729.0  # 2 ** 27 + 1, Veltkamp's splitter
+#: Below this magnitude a product may lose bits to underflow, where Dekker's error term is no longer exact; its
+#: error is then at most ``_UNDERFLOW_ERROR`` (half a subnormal step, plus the relative error of the last bits).
+_SAFE_PRODUCT = 2.0 ** -960
+_UNDERFLOW_ERROR = 2.0 ** -1010
+_SMALLEST = 5e-324  # the smallest positive float64
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -54,31 +59,39 @@ def _two_sum_error(a: float, b: float, total: float) -> float:
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _discount_step(reward: float, gamma: float, ret: float, correction: float, spread: float):
+def _discount_step(reward: float, gamma: float, ret: float, correction: float, spread: float, loose: float):
     """One step of ``G_t = r_t + gamma * G_{t+1}`` in float64, with the exact rounding error of the step.
 
     ``ret`` is the computed return, ``correction`` an estimate of ``exact - ret`` (the rounding errors of every
     step so far, carried exactly up to float64 rounding of the correction itself), ``spread`` the sum of their
-    magnitudes, which bounds how wrong ``correction`` can be (see :func:`_round_down`)."""
+    magnitudes, which bounds how wrong ``correction`` can be, and ``loose`` a bound of the errors not carried
+    in ``correction`` (products near underflow, whose error term is inexact) (see :func:`_round_down`)."""
     product = gamma * ret
-    product_error = _two_product_error(gamma, ret, product)
+    if abs(product) < _SAFE_PRODUCT and gamma != 0.0 and ret != 0.0:
+        product_error = 0.0
+        loose = gamma * loose + _UNDERFLOW_ERROR
+    else:
+        product_error = _two_product_error(gamma, ret, product)
+        if loose > 0.0:  # it shrinks with the discount, but never to 0: the errors it bounds are not 0
+            loose = max(gamma * loose, _SMALLEST)
     total = reward + product
-    sum_error = _two_sum_error(reward, product, total)
+    sum_error = _two_sum_error(reward, product, total)  # exact, gradual underflow included
     correction = gamma * correction + product_error + sum_error
     spread = gamma * spread + abs(product_error) + abs(sum_error)
-    return total, correction, spread
+    return total, correction, spread, loose
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _round_down(ret: float, correction: float, spread: float, steps: int) -> float:
+def _round_down(ret: float, correction: float, spread: float, loose: float, steps: int) -> float:
     """The largest float64 at or below the exact return, from :func:`_discount_step`'s running values.
 
     The exact return is ``ret + correction + e`` with ``|e| <= margin``: each of the ``3 * steps`` float64
-    operations on the correction errs by at most ``_U`` times a term bounded by ``spread``, summed over at most
-    ``steps`` steps. When every step was exact (``spread == 0``) the computed return is the exact one."""
-    if spread == 0.0:
+    operations on the correction errs by at most ``_U`` times a term bounded by ``spread`` (or, near underflow,
+    by ``_TINY``), summed over at most ``steps`` steps, and ``loose`` bounds the errors left out of the
+    correction. When every step was exact (``spread == loose == 0``) the computed return is the exact one."""
+    if spread == 0.0 and loose == 0.0:
         return ret
-    margin = (4.0 * steps + 8.0) * _U * spread + _TINY * (steps + 1)
+    margin = (4.0 * steps + 8.0) * _U * spread + _TINY * (steps + 1) + 2.0 * loose
     high = ret + correction
     low = _two_sum_error(ret, correction, high)  # ret + correction == high + low exactly
     rest = low - margin
@@ -95,14 +108,14 @@ def truncated_returns(keys: np.ndarray, rewards: np.ndarray, gamma: float, trunc
     row, the tail closed by ``truncation_value`` (itself a lower bound), each rounded toward ``-inf``."""
     count = keys.shape[0]
     out = np.empty(count, dtype=np.float64)
-    ret = correction = spread = 0.0
+    ret = correction = spread = loose = 0.0
     steps = 0
     for k in range(count - 1, -1, -1):
         if k == count - 1 or keys[k + 1, GROUP] != keys[k, GROUP]:
-            ret, correction, spread, steps = truncation_value, 0.0, 0.0, 0
-        ret, correction, spread = _discount_step(rewards[k], gamma, ret, correction, spread)
+            ret, correction, spread, loose, steps = truncation_value, 0.0, 0.0, 0.0, 0
+        ret, correction, spread, loose = _discount_step(rewards[k], gamma, ret, correction, spread, loose)
         steps += 1
-        out[k] = _round_down(ret, correction, spread, steps)
+        out[k] = _round_down(ret, correction, spread, loose, steps)
     return out
 
 
@@ -245,17 +258,17 @@ def resolve_batch(
     ended_bound = np.empty(num_old, dtype=np.float64)
     running = np.empty(count, dtype=np.bool_)
     num_ended = num_running = num_unbounded = 0
-    ret, correction, spread, steps, closed, valid = 0.0, 0.0, 0.0, 0, False, False
+    ret, correction, spread, loose, steps, closed, valid = 0.0, 0.0, 0.0, 0.0, 0, False, False
     for k in range(count - 1, -1, -1):
         if k == count - 1 or row_group[k + 1] != row_group[k] or row_code[k] != RUNNING:
             closed = row_code[k] != RUNNING
             has_tail = row_code[k] == TRUNCATED and not np.isnan(truncation_value)
             valid = row_code[k] == TERMINATED or has_tail
             ret = truncation_value if has_tail else 0.0
-            correction, spread, steps = 0.0, 0.0, 0
+            correction, spread, loose, steps = 0.0, 0.0, 0.0, 0
         src = source[k]
-        ret, correction, spread = _discount_step(pending_rewards[src] if src >= 0 else rewards[-src - 1], gamma,
-                                                 ret, correction, spread)
+        ret, correction, spread, loose = _discount_step(pending_rewards[src] if src >= 0 else rewards[-src - 1],
+                                                        gamma, ret, correction, spread, loose)
         steps += 1
         running[k] = not closed
         if not closed:
@@ -263,7 +276,7 @@ def resolve_batch(
             continue
         if not valid:
             num_unbounded += 1
-        bound = _round_down(ret, correction, spread, steps) if valid else -np.inf
+        bound = _round_down(ret, correction, spread, loose, steps) if valid else -np.inf
         if src >= 0:
             ended[num_ended], ended_bound[num_ended] = src, bound
             num_ended += 1

@@ -17,7 +17,10 @@
 * :class:`ResettableMultiStep`: TorchRL's MultiStep with a way to drop the rows it holds back when the envs
   are reset (their n-step returns would run into the new episodes).
 
-For a buffer, :func:`multi_step_transforms` gives the three in the order to append them.
+For a buffer, :func:`multi_step_transforms` gives the three in the order to append them. Each lets an empty
+batch through as nothing (``None``: the buffer stores nothing), and each records when a batch failed in it
+(:attr:`rows_lost`): its rows never reach the storage, and a :class:`~torchrl_lb.DiscountedReturnToGo` of the same
+buffer then closes its unfinished episodes rather than stitching them across the gap.
 """
 from __future__ import annotations
 
@@ -36,7 +39,26 @@ __all__ = ["FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY", "Rese
 N_STEP_TERMINATED_KEY = "n_step_terminated"
 
 
-class FlattenBatch(Transform):
+class _WriteGuard:
+    """Write-time ``_inv_call`` that passes ``None`` and empty batches on as ``None``, and sets ``rows_lost``
+    when the batch fails in it (read and reset by :class:`~torchrl_lb.DiscountedReturnToGo`)."""
+
+    rows_lost: bool = False
+
+    def _inv_call(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
+        if tensordict is None or tensordict.batch_size.numel() == 0:
+            return None
+        try:
+            return self._write(tensordict)
+        except Exception:
+            self.rows_lost = True
+            raise
+
+    def _write(self, tensordict: TensorDictBase) -> TensorDictBase | None:
+        raise NotImplementedError
+
+
+class FlattenBatch(_WriteGuard, Transform):
     """Replay-buffer transform: writes a ``[N, T]`` batch as ``N * T`` rows (env-major, each env's rows in time
     order). Place it before the MultiStep transform in the buffer's list (a ``Compose`` inverts in reverse).
 
@@ -49,9 +71,7 @@ class FlattenBatch(Transform):
         super().__init__(in_keys=[], out_keys=[])
         self.traj_key = unravel_key(traj_key)
 
-    def _inv_call(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
-        if tensordict is None:
-            return None
+    def _write(self, tensordict: TensorDictBase) -> TensorDictBase:
         if tensordict.ndim and self.traj_key not in tensordict.keys(True):
             steps = tensordict.batch_size[-1]
             envs = torch.arange(tensordict.batch_size[:-1].numel(), device=tensordict.device)
@@ -62,7 +82,7 @@ class FlattenBatch(Transform):
         return tensordict
 
 
-class KeepNextTermination(Transform):
+class KeepNextTermination(_WriteGuard, Transform):
     """Replay-buffer transform, written before MultiStep: copies ``("next", terminated_key)`` to
     ``("next", out_key)``, which MultiStep then gathers from the row whose next observation it uses."""
 
@@ -70,7 +90,7 @@ class KeepNextTermination(Transform):
         super().__init__(in_keys=[], out_keys=[])
         self.terminated_key, self.out_key = terminated_key, out_key
 
-    def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def _write(self, tensordict: TensorDictBase) -> TensorDictBase:
         tensordict.set(("next", self.out_key), tensordict.get(("next", self.terminated_key)).clone())
         return tensordict
 
@@ -78,8 +98,16 @@ class KeepNextTermination(Transform):
         return tensordict
 
 
-class ResettableMultiStep(MultiStepTransform):
-    """:class:`~torchrl.envs.MultiStepTransform` that can forget the last ``n_steps`` rows it holds back."""
+class ResettableMultiStep(_WriteGuard, MultiStepTransform):
+    """:class:`~torchrl.envs.MultiStepTransform` that can forget the last ``n_steps`` rows it holds back, and
+    forgets them when a batch fails in it (their n-step windows would be completed across the lost rows)."""
+
+    def _write(self, tensordict: TensorDictBase) -> TensorDictBase | None:
+        try:
+            return MultiStepTransform._inv_call(self, tensordict)  # (super() would be the guard)
+        except Exception:
+            self.end_episodes()
+            raise
 
     def end_episodes(self) -> None:
         """Drops the held-back rows, e.g. before the collector's envs are reset: their n-step windows would

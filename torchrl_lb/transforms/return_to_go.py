@@ -182,6 +182,7 @@ class DiscountedReturnToGo(Transform):
         self.read_reward_key = self.reward_key
         self._writer: ReturnToGoWriter | None = None
         self._buffer: weakref.ref | None = None  # the buffer attached to, whose writer must stay ours
+        self._holds_rows = False  # a MultiStepTransform among the buffer's transforms holds rows back
         self._pipeline: weakref.ref | None = None  # the buffer's transforms, checked when they change
         self._checked_pipeline: tuple[int, ...] = ()
 
@@ -294,10 +295,12 @@ class DiscountedReturnToGo(Transform):
         if self._writer is None:
             raise RuntimeError(self.NOT_ATTACHED_ERR)
         self.check_buffer()
-        if tensordict is None:  # swallowed by a transform that ran before (MultiStep's first, short batches)
-            return None
+        if tensordict is None:
+            return None  # swallowed by a transform that ran before (MultiStep's first, short batches)
         if not isinstance(tensordict, TensorDictBase):
             raise TypeError(f"DiscountedReturnToGo writes TensorDicts, got {type(tensordict).__name__}.")
+        if tensordict.batch_size.numel() == 0:
+            return None  # an empty batch: the buffer stores nothing
         reward = tensordict.get(self.reward_key, None)
         layout = self._writer.layout
         if reward is not None or layout is not None:
@@ -325,6 +328,22 @@ class DiscountedReturnToGo(Transform):
             )
         self._check_pipeline()
 
+    @property
+    def upstream_holds_rows(self) -> bool:
+        """Whether another write-time transform of the buffer holds rows back between writes (a
+        ``MultiStepTransform``'s window), which a saved buffer state does not keep."""
+        return self._holds_rows
+
+    def take_lost_rows(self) -> bool:
+        """Whether a batch failed in another write-time transform since the last call (those that record it:
+        :func:`~torchrl_lb.transforms.multi_step_transforms`' ``rows_lost``): its rows never reached the writer."""
+        pipeline = None if self._pipeline is None else self._pipeline()
+        lost = False
+        for transform in [] if pipeline is None else _inverse_order(pipeline):
+            if getattr(transform, "rows_lost", False):
+                transform.rows_lost, lost = False, True
+        return lost
+
     def _check_pipeline(self) -> None:
         """Checks the buffer's other transforms, again whenever they change: which stored reward is the
         one-step one, and no sample-time rewrite of the reward or the bound."""
@@ -334,10 +353,12 @@ class DiscountedReturnToGo(Transform):
         if ids == self._checked_pipeline:
             return
         read_reward_key = self.reward_key
+        self._holds_rows = False
         for transform in transforms:
             if transform is self:
                 continue
             if isinstance(transform, MultiStepTransform):
+                self._holds_rows = True
                 # MultiStep rewrites the reward into an n-step sum and keeps the one-step reward aside.
                 if self.reward_key in [unravel_key(("next", key)) for key in transform.reward_keys]:
                     read_reward_key = ("next", "original_reward")
