@@ -12,6 +12,7 @@ discounted return-to-go with each transition and bounds the loss's TD target by 
 from __future__ import annotations
 
 import time
+from contextlib import ExitStack, closing
 from pathlib import Path
 
 import hydra
@@ -21,8 +22,22 @@ from torchrl.checkpoint import GlobalRNGState
 from tqdm import tqdm
 
 from torchrl_lb.trainer.algorithms import build_algorithm
-from torchrl_lb.trainer.builders import make_collector, make_logger, reset_envs, seed_everything, trajectory_numbering
-from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, checkpoint_rotation, load_components, restore, run_config
+from torchrl_lb.trainer.builders import (
+    make_collector,
+    make_logger,
+    reset_envs,
+    seed_everything,
+    sync_policy_weights,
+    trajectory_numbering,
+)
+from torchrl_lb.trainer.checkpoint import (
+    VerifiedCheckpoint,
+    checkpoint_rotation,
+    latest_checkpoint,
+    load_components,
+    restore,
+    run_config,
+)
 from torchrl_lb.trainer.config import register_configs
 from torchrl_lb.trainer.envs import env_factory
 from torchrl_lb.trainer.evaluation import eval_policy, evaluate
@@ -40,6 +55,9 @@ def main(cfg: DictConfig) -> dict[str, float]:
     # Refuse a config that cannot run as meant before anything is built.
     check_config(cfg)
     run_dir = Path(cfg.resume or cfg.run_dir)
+    rotation = checkpoint_rotation(run_dir, cfg.checkpoint.keep)
+    if cfg.resume:
+        latest_checkpoint(rotation)  # a mistyped or empty resume= directory: refused before anything is written
     check_outputs(cfg, run_dir)
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
@@ -66,95 +84,96 @@ def main(cfg: DictConfig) -> dict[str, float]:
         checkpoint.register("target_updater", algo.target_updater)
     if algo.normalizer is not None:
         checkpoint.register("normalizer", algo.normalizer)
-    rotation = checkpoint_rotation(run_dir, cfg.checkpoint.keep)
     resume_from = restore(cfg, rotation, checkpoint) if cfg.resume else None
     if resume_from is None:
         (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg))
 
-    eval_env = env_factory(cfg.env, evaluation=True)()
-    policy = eval_policy(cfg.eval, algo, eval_env)
-    traj_ids = trajectory_numbering(cfg.collector)  # worker processes: ids in arrival order, not the workers' race
-    collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
-                               total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
-                               seed=cfg.seed, frames_done=counters["frames"], postproc=traj_ids)
-    checkpoint.register("collector", collector).register("rng", GlobalRNGState())
-    if traj_ids is not None:
-        checkpoint.register("traj_ids", traj_ids)
-    if resume_from is not None:
-        # its frame counters and trajectory-id pool (and their numbering): new trajectories get ids no row has
-        load_components(checkpoint, resume_from, ["collector"] + (["traj_ids"] if traj_ids is not None else []))
-    logger = make_logger(cfg.logger, run_dir)
-    if resume_from is not None:
-        load_components(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws numbers
+    # What starts processes or holds files (Ray actors, worker processes, envs, the logger) is closed on the way
+    # out, whether the run ends or fails: a failed run leaves nothing running behind it.
+    with ExitStack() as cleanup:
+        eval_env = cleanup.enter_context(closing(env_factory(cfg.env, evaluation=True)()))
+        policy = eval_policy(cfg.eval, algo, eval_env)
+        traj_ids = trajectory_numbering(cfg.collector)  # worker processes: ids in arrival order, not the workers' race
+        collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
+                                   total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
+                                   seed=cfg.seed, frames_done=counters["frames"], postproc=traj_ids)
+        cleanup.callback(collector.shutdown)
+        checkpoint.register("collector", collector).register("rng", GlobalRNGState())
+        if traj_ids is not None:
+            checkpoint.register("traj_ids", traj_ids)
+        if resume_from is not None:
+            # its frame counters and trajectory-id pool (and their numbering): new trajectories get ids no row has
+            load_components(checkpoint, resume_from, ["collector"] + (["traj_ids"] if traj_ids is not None else []))
+        logger = make_logger(cfg.logger, run_dir)
+        cleanup.callback(logger.close)  # flushes; finishes a W&B run
+        if resume_from is not None:
+            load_components(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws numbers
 
-    def update(batch, *, report: bool) -> dict[str, float]:
-        """One gradient step on ``batch`` (and a target update when due); with ``report``, the metrics of this
-        update (done once per batch, since only the last update's are logged and the Q readout costs a pass)."""
-        losses = algo.loss(batch)
-        for name, term in extra_losses.items():  # the algorithm's (action penalty) and the method's
-            losses[name] = term(batch)
-        optimizer.zero_grad(set_to_none=True)
-        # every term, but the actor's only on its turn (algo.policy_delay; Adam skips what has no gradient)
-        algo.backward(losses, actor_step=(counters["updates"] + 1) % cfg.algo.policy_delay == 0)
-        if cfg.algo.max_grad_norm is not None:
-            torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), cfg.algo.max_grad_norm)
-        optimizer.step()
-        counters["updates"] += 1
-        if algo.target_updater is not None and counters["updates"] % cfg.algo.target_update_every == 0:
-            algo.target_updater.step()
-        if not report:
-            return {}
-        metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
-        metrics["train/q_value"] = float(algo.q_value(batch).mean())
-        estimator = algo.loss.value_estimator  # the bound's diagnostics: how often, and how much, it raised y
-        prefix = getattr(estimator, "diagnostics_prefix", "lower_bound")
-        for key, value in getattr(estimator, "diagnostics", {}).items():
-            metrics[f"{prefix}/{key}"] = float(value)
+        def update(batch, *, report: bool) -> dict[str, float]:
+            """One gradient step on ``batch`` (and a target update when due); with ``report``, the metrics of this
+            update (done once per batch, since only the last update's are logged and the Q readout costs a pass)."""
+            losses = algo.loss(batch)
+            for name, term in extra_losses.items():  # the algorithm's (action penalty) and the method's
+                losses[name] = term(batch)
+            optimizer.zero_grad(set_to_none=True)
+            # every term, but the actor's only on its turn (algo.policy_delay; Adam skips what has no gradient)
+            algo.backward(losses, actor_step=(counters["updates"] + 1) % cfg.algo.policy_delay == 0)
+            if cfg.algo.max_grad_norm is not None:
+                torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), cfg.algo.max_grad_norm)
+            optimizer.step()
+            counters["updates"] += 1
+            if algo.target_updater is not None and counters["updates"] % cfg.algo.target_update_every == 0:
+                algo.target_updater.step()
+            if not report:
+                return {}
+            metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
+            metrics["train/q_value"] = float(algo.q_value(batch).mean())
+            estimator = algo.loss.value_estimator  # the bound's diagnostics: how often, and how much, it raised y
+            prefix = getattr(estimator, "diagnostics_prefix", "lower_bound")
+            for key, value in getattr(estimator, "diagnostics", {}).items():
+                metrics[f"{prefix}/{key}"] = float(value)
+            return metrics
+
+        # The loop: collect, store (the bound is made as rows are written), update, evaluate, log, checkpoint.
+        metrics = {}
+        start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
+        progress = tqdm(total=cfg.total_frames, initial=counters["frames"], disable=not cfg.progress_bar,
+                        desc=f"{cfg.algo.name}/{cfg.method.name}")
+        for data in collector:
+            algo.observe(data)  # observation statistics, if normalised
+            method.write(rb, data)
+            frames = counters["frames"] = counters["frames"] + data.numel()
+            algo.anneal(data.numel())
+            metrics = {"frames": frames}
+            ended = data["next", "done"].squeeze(-1)
+            if ended.any():
+                metrics["train/return"] = float(data["next", "episode_reward"][ended].mean())
+            if cfg.algo.lr_end is not None:  # the linear schedule, from the frames alone (a resume follows it exactly)
+                metrics["train/lr"] = linear_lr(cfg.algo.lr, cfg.algo.lr_end, frames, cfg.total_frames)
+                set_lr(optimizer, metrics["train/lr"])
+            if frames >= cfg.algo.init_random_frames and len(rb):  # (a hindsight buffer holds unfinished episodes)
+                for step in range(cfg.algo.updates_per_batch):
+                    metrics.update(update(rb.sample(), report=step == cfg.algo.updates_per_batch - 1))
+                sync_policy_weights(collector, algo.exploration_policy)
+            elapsed = time.perf_counter() - start
+            metrics["perf/frames_per_s"] = (frames - start_frames) / elapsed
+            metrics["perf/updates_per_s"] = (counters["updates"] - start_updates) / elapsed
+            if frames >= counters["next_eval"] or frames >= cfg.total_frames:
+                eval_env.set_seed(cfg.seed + 10_000 + frames)  # evaluation episodes depend on nothing but the step
+                metrics.update(evaluate(policy, eval_env, cfg.eval.episodes, cfg.eval.max_steps))
+                counters["next_eval"] += cfg.eval.every_frames
+            for key, value in metrics.items():
+                if key != "frames":
+                    logger.log_scalar(key, value, step=frames)
+            progress.update(data.numel())
+            progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
+            if counters["next_checkpoint"] <= frames < cfg.total_frames:
+                counters["next_checkpoint"] += cfg.checkpoint.every_frames
+                method.before_reset(rb)  # the reset below cuts every episode: store or close what the buffer holds
+                reset_envs(collector, cfg.seed + frames, traj_ids)
+                rotation.save(checkpoint, step=frames, metadata={"frames": frames, "config": run_config(cfg)})
+        progress.close()
         return metrics
-
-    # The loop: collect, store (the bound is made as rows are written), update, evaluate, log, checkpoint.
-    metrics = {}
-    start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
-    progress = tqdm(total=cfg.total_frames, initial=counters["frames"], disable=not cfg.progress_bar,
-                    desc=f"{cfg.algo.name}/{cfg.method.name}")
-    for data in collector:
-        algo.observe(data)  # observation statistics, if normalised
-        method.write(rb, data)
-        frames = counters["frames"] = counters["frames"] + data.numel()
-        algo.anneal(data.numel())
-        metrics = {"frames": frames}
-        ended = data["next", "done"].squeeze(-1)
-        if ended.any():
-            metrics["train/return"] = float(data["next", "episode_reward"][ended].mean())
-        if cfg.algo.lr_end is not None:  # the linear schedule, from the frames alone (a resume follows it exactly)
-            metrics["train/lr"] = linear_lr(cfg.algo.lr, cfg.algo.lr_end, frames, cfg.total_frames)
-            set_lr(optimizer, metrics["train/lr"])
-        if frames >= cfg.algo.init_random_frames and len(rb):  # (a hindsight buffer holds unfinished episodes)
-            for step in range(cfg.algo.updates_per_batch):
-                metrics.update(update(rb.sample(), report=step == cfg.algo.updates_per_batch - 1))
-            collector.update_policy_weights_()
-        elapsed = time.perf_counter() - start
-        metrics["perf/frames_per_s"] = (frames - start_frames) / elapsed
-        metrics["perf/updates_per_s"] = (counters["updates"] - start_updates) / elapsed
-        if frames >= counters["next_eval"] or frames >= cfg.total_frames:
-            eval_env.set_seed(cfg.seed + 10_000 + frames)  # evaluation episodes depend on nothing but the step
-            metrics.update(evaluate(policy, eval_env, cfg.eval.episodes, cfg.eval.max_steps))
-            counters["next_eval"] += cfg.eval.every_frames
-        for key, value in metrics.items():
-            if key != "frames":
-                logger.log_scalar(key, value, step=frames)
-        progress.update(data.numel())
-        progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
-        if counters["next_checkpoint"] <= frames < cfg.total_frames:
-            counters["next_checkpoint"] += cfg.checkpoint.every_frames
-            method.before_reset(rb)  # the reset below cuts every episode: store or close what the buffer holds
-            reset_envs(collector, cfg.seed + frames, traj_ids)
-            rotation.save(checkpoint, step=frames, metadata={"frames": frames, "config": run_config(cfg)})
-    progress.close()
-    logger.close()  # flushes; finishes a W&B run
-    collector.shutdown()
-    eval_env.close()
-    return metrics
 
 
 if __name__ == "__main__":

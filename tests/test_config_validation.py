@@ -83,6 +83,34 @@ def test_the_schema_refuses_unknown_keys_and_wrong_types_when_composing(override
         config(*overrides)
 
 
+@pytest.mark.parametrize("overrides,message", [
+    (["+algo.batchsize=32"], r"algo\.batchsize \(did you mean algo\.batch_size\?\)"),
+    (["+env.max_steps=10"], r"env\.max_steps"),
+    (["method=lb_dr", "+method.alpah=0.5"], r"method\.alpah \(did you mean method\.alpha\?\)"),
+    (["method=lb_dr", "+method.n_steps=3"], r"method\.n_steps"),  # another method's key
+    (["+algo.tau=0.1"], r"algo\.tau"),  # another algorithm's key: DQN has no soft target updates
+    (["+eval.episode=3"], r"eval\.episode \(did you mean eval\.episodes\?\)"),
+    (["+collector.workers=4"], r"collector\.workers"),
+    (["+seeds=3"], r"seeds \(did you mean seed\?\)"),
+    (["+logger.kwarg.offline=true"], r"logger\.kwarg \(did you mean logger\.kwargs\?\)"),
+])
+def test_a_key_added_with_plus_that_the_schema_does_not_declare_is_refused(overrides, message):
+    """Hydra lets `+` add a key to a structured config, where nothing would read it: refused by its dotted path."""
+    with pytest.raises(ValueError, match=f"Unknown config key: {message}"):
+        check_config(config(*overrides))
+
+
+def test_a_misspelt_plus_key_is_refused_before_anything_is_built_and_open_dicts_stay_open(tmp_path):
+    with pytest.raises(ValueError, match=r"algo\.batchsize \(did you mean algo\.batch_size\?\)"):
+        train(config(*SMOKE, "+algo.batchsize=32"), run_dir=tmp_path / "run")
+    assert not (tmp_path / "run").exists()
+    with pytest.raises(ValueError, match=r"Unknown config keys: env\.foo; algo\.bar"):
+        check_config(config("+env.foo=1", "+algo.bar=2"))
+    # the dict fields are passed on as they are: any key may be added to them
+    check_config(config("+env.make_kwargs.render_mode=rgb_array", "collector=ray", "+collector.ray_init.num_cpus=2",
+                        "logger=wandb", "+logger.kwargs.wandb_kwargs.group=g"))
+
+
 def test_every_default_is_declared_in_the_schema():
     """The composed default config holds every key of the schema, with the schema's defaults."""
     from torchrl_lb.trainer.config import DQNConfig, TrainConfig

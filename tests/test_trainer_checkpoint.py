@@ -1,6 +1,9 @@
 """The trainer's TorchRL checkpoints: rotation (``checkpoint.keep``), integrity (a missing, truncated or altered file
 refuses the resume and is named), the config check (which keys changed), and the collector's trajectory-id pool
 (after a resume, new trajectories get ids that no stored row has)."""
+import hashlib
+import json
+import pickle
 import re
 import shutil
 from pathlib import Path
@@ -10,12 +13,13 @@ import torch
 from hydra.errors import ConfigCompositionException
 from tensordict import TensorDict
 from torchrl.checkpoint import CheckpointError
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from trainer_configs import SMOKE, config, train
 
 from torchrl_lb.collectors import ArrivalOrderTrajIds
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.builders import make_collector
-from torchrl_lb.trainer.checkpoint import VerifiedCheckpoint, config_differences, load_components
+from torchrl_lb.trainer.checkpoint import DIGEST_FILE, VerifiedCheckpoint, config_differences, load_components
 from torchrl_lb.trainer.envs import env_factory
 
 RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=1000", "checkpoint.every_frames=300"]
@@ -103,6 +107,81 @@ def test_unreadable_manifest_refuses_rather_than_resuming_from_an_older_checkpoi
     (latest / "manifest.json").write_text('{"format": "torch')
     with pytest.raises(CheckpointError, match=rf"{latest.name}/manifest\.json is missing or unreadable"):
         train(config(*RUN, f"resume={run_copy}"))
+
+
+class _TouchesMarker:
+    """Unpickled, creates the file ``marker`` (``open(marker, "w")``): code that a checkpoint would run."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return open, (self.marker, "w")
+
+
+def _plant(component: Path, relative: str, payload: bytes) -> None:
+    """Writes ``payload`` to ``component/relative`` and records its size and SHA-256 as a tamperer would: the
+    digests catch damage, not tampering."""
+    (component / relative).parent.mkdir(parents=True, exist_ok=True)
+    (component / relative).write_bytes(payload)
+    digests = json.loads((component / DIGEST_FILE).read_text())
+    digests[relative] = {"size": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}
+    (component / DIGEST_FILE).write_text(json.dumps(digests))
+
+
+def test_a_crafted_prefetch_pickle_is_refused_unread(run_copy, tmp_path):
+    """TorchRL's ReplayBuffer.loads unpickles prefetch.pkl; a run writes there only the prefetch state of a buffer
+    that does not prefetch, so a resume accepts those bytes alone, before anything is unpickled."""
+    marker = tmp_path / "ran"
+    buffer = _component(_checkpoints(run_copy)[-1], "buffer")
+    assert (buffer / "prefetch.pkl").read_bytes() == pickle.dumps({"version": 1, "capacity": 0, "queue": ()})
+    _plant(buffer, "prefetch.pkl", pickle.dumps(_TouchesMarker(marker)))
+    with pytest.raises(CheckpointError) as refused:
+        train(config(*RUN, f"resume={run_copy}"))
+    assert not marker.exists()  # the payload never ran
+    assert re.search(r"cannot be resumed: .*prefetch\.pkl is not the prefetch state of a buffer that does not "
+                     r"prefetch", str(refused.value))
+    with pytest.raises(CheckpointError, match=r"prefetch\.pkl is not the prefetch state"):  # nor loaded directly
+        VerifiedCheckpoint(buffer=TensorDictReplayBuffer(storage=LazyTensorStorage(10))).load(
+            _checkpoints(run_copy)[-1], components=["buffer"], verify=False)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("relative", ["storage/next/pickle.pkl", "storage/other.pickle", "writer/prefetch.pkl"])
+def test_any_other_pickle_in_a_checkpoint_is_refused_unread(run_copy, tmp_path, relative):
+    """TensorDict's memory-map loader unpickles a non-tensor field's pickle.pkl (and a tensorclass's
+    other.pickle); a run never writes one, nor a prefetch.pkl with other content: refused, named, before anything
+    is loaded."""
+    marker = tmp_path / "ran"
+    _plant(_component(_checkpoints(run_copy)[-1], "buffer"), relative, pickle.dumps(_TouchesMarker(marker)))
+    with pytest.raises(CheckpointError, match=rf"cannot be resumed: .*{re.escape(relative)} is"):
+        train(config(*RUN, f"resume={run_copy}"))
+    assert not marker.exists()
+
+
+def test_a_symbolic_link_in_a_checkpoint_is_refused(run_copy, tmp_path):
+    buffer = _component(_checkpoints(run_copy)[-1], "buffer")
+    outside = tmp_path / "outside"
+    shutil.move(buffer / "writer", outside)
+    (buffer / "writer").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(CheckpointError, match=r"buffer/writer is a symbolic link"):
+        train(config(*RUN, f"resume={run_copy}"))
+
+
+def test_a_prefetching_buffer_is_not_checkpointed(tmp_path):
+    """A prefetching buffer's prefetch.pkl holds its queue of sampled batches, which a resume would refuse:
+    refused when saving instead, naming the file, rather than after the run."""
+    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=2, prefetch=2)
+    rb.extend(TensorDict({"x": torch.arange(10.0)}, [10]))
+    rb.sample()
+    with pytest.raises(CheckpointError, match=r"prefetch\.pkl is not the prefetch state of a buffer that does not"):
+        VerifiedCheckpoint(buffer=rb).save(tmp_path / "checkpoint")
+    plain = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=2)
+    plain.extend(TensorDict({"x": torch.arange(10.0)}, [10]))
+    path = VerifiedCheckpoint(buffer=plain).save(tmp_path / "plain")
+    restored = TensorDictReplayBuffer(storage=LazyTensorStorage(10), batch_size=2)
+    VerifiedCheckpoint(buffer=restored).load(path)
+    assert torch.equal(restored[:]["x"], torch.arange(10.0))
 
 
 def test_changed_config_is_refused_naming_the_keys_before_loading(run_copy):

@@ -78,6 +78,19 @@ def test_resume_without_checkpoint_is_a_clear_error(tmp_path):
         train(config(*RUN, f"resume={tmp_path}"))
 
 
+def test_a_mistyped_or_empty_resume_directory_is_refused_without_creating_anything(tmp_path):
+    missing = tmp_path / "no-such-run"
+    with pytest.raises(FileNotFoundError, match="No checkpoint to resume from") as refused:
+        train(config(*RUN, f"resume={missing}"))
+    assert not missing.exists()
+    assert f"under {missing / 'checkpoints'}: {missing} does not exist" in str(refused.value)
+    empty = tmp_path / "empty-run"
+    empty.mkdir()
+    with pytest.raises(FileNotFoundError, match="No checkpoint"):
+        train(config(*RUN, f"resume={empty}"))
+    assert list(empty.iterdir()) == []  # no checkpoints/ (nor anything else) made in it
+
+
 def _assert_resuming_from_first_checkpoint_logs_the_same(run: list[str], tmp_path: Path) -> dict:
     """Runs ``run``, copies it with its first checkpoint only, resumes the copy; the metrics logged after that
     checkpoint must be the uninterrupted run's. Returns the reference metrics."""

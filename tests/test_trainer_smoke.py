@@ -138,11 +138,49 @@ def test_multi_async_collector_feeds_the_lower_bounded_buffer(tmp_path):
     assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics
 
 
-def test_ray_collector_feeds_the_lower_bounded_buffer(tmp_path):
+def _no_torch_distributed_store(*args, **kwargs):
+    raise AssertionError("a torch.distributed store was made: TorchRL's Ray weight-sync rendezvous, which it bounds "
+                         "by a fixed 60 s that a loaded machine overruns (DistStoreError)")
+
+
+def test_ray_collector_feeds_the_lower_bounded_buffer(tmp_path, monkeypatch):
+    """...and its weight updates join no torch.distributed group (they go through Ray's object store)."""
+    monkeypatch.setattr(torch.distributed, "TCPStore", _no_torch_distributed_store)
     cfg = config("algo=dqn", "env=cartpole", "method=lb_dr", "collector=ray", "+collector.ray_init.num_cpus=2",
                  *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics
+
+
+def test_ray_workers_collect_with_the_weights_the_run_syncs(monkeypatch):
+    """sync_policy_weights hands the policy's current weights to every Ray worker, which applies them before its
+    next batch (its collector's state holds them), with no torch.distributed rendezvous."""
+    from torchrl_lb.trainer.builders import make_collector, sync_policy_weights
+
+    monkeypatch.setattr(torch.distributed, "TCPStore", _no_torch_distributed_store)
+    cfg = config("algo=dqn", "env=cartpole", "collector=ray", "+collector.ray_init.num_cpus=2", *SMOKE)
+    env = env_factory(cfg.env)()
+    algo = build_algorithm(cfg.algo, env)
+    env.close()
+    collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
+                               total_frames=cfg.total_frames, init_random_frames=0, seed=cfg.seed)
+    try:
+        batches = iter(collector)
+        next(batches)  # the workers are collecting
+        with torch.no_grad():
+            for index, parameter in enumerate(algo.exploration_policy.parameters()):
+                parameter.fill_(0.25 + index)
+        expected = {name: value.clone() for name, value in algo.exploration_policy.state_dict().items()}
+        sync_policy_weights(collector, algo.exploration_policy)
+        states = collector.state_dict()
+        assert len(states) == cfg.collector.num_workers
+        for state in states:
+            received = state["policy_state_dict"]
+            assert received.keys() == expected.keys()
+            assert all(torch.equal(received[name], value) for name, value in expected.items())
+        next(batches)
+    finally:
+        collector.shutdown()
 
 
 #: method -> (the loss's estimator, the buffer's class, whether rows get the return bound, its extra loss terms)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from omegaconf import OmegaConf
+from tensordict import TensorDict
 from torchrl.collectors import Collector, MultiAsyncCollector, MultiSyncCollector
 from torchrl.record.loggers import Logger, get_logger
 
@@ -16,7 +17,8 @@ from torchrl_lb.trainer.algorithms import Algorithm
 from torchrl_lb.trainer.config import CollectorConfig, EnvConfig, LoggerConfig
 from torchrl_lb.trainer.envs import env_factory
 
-__all__ = ["seed_everything", "trajectory_numbering", "make_collector", "reset_envs", "make_logger"]
+__all__ = ["seed_everything", "trajectory_numbering", "make_collector", "sync_policy_weights", "reset_envs",
+           "make_logger"]
 
 
 def seed_everything(seed: int) -> None:
@@ -41,6 +43,13 @@ def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, fra
     built for the whole run; but TorchRL's RayCollector does not restore its own count (only its workers'),
     so it is given the frames still to come. ``postproc`` (:func:`trajectory_numbering`) goes to the
     multi-process collectors, which apply it in this process to each gathered batch.
+
+    Ray workers get the policy's weights from :func:`sync_policy_weights`, through Ray's object store, not from
+    TorchRL's default ``RayWeightSyncScheme`` (so no weight sync scheme is given: ``weight_sync_schemes={}``): at
+    the first update that one starts a Ray actor process and joins a torch.distributed (Gloo) group of this
+    process and every worker, within a fixed 60 s that TorchRL offers no setting for, and which a loaded machine
+    overruns (``DistStoreError: wait timeout after 60000ms``; 4 s idle, 40 to over 60 s with two busy processes
+    on 2 cores).
     """
     kwargs = dict(
         policy=algo.exploration_policy,
@@ -58,11 +67,29 @@ def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, fra
         collector = kind([env_factory(env, cfg.num_envs)] * cfg.num_workers, postproc=postproc, **kwargs)
     elif cfg.kind == "ray":
         collector = ray_collector(env_factory(env, cfg.num_envs), num_collectors=cfg.num_workers, sync=cfg.sync,
-                                  ray_init_config=dict(cfg.ray_init), **kwargs)
+                                  ray_init_config=dict(cfg.ray_init), weight_sync_schemes={}, **kwargs)
     else:
         raise ValueError(f"Unknown collector kind {cfg.kind!r}: single, multi_sync, multi_async or ray.")
     reset_envs(collector, seed + frames_done, postproc)
     return collector
+
+
+def sync_policy_weights(collector, policy: torch.nn.Module) -> None:
+    """Gives the collector's workers the current weights of ``policy`` (the one the collector was built with),
+    once they are applied: TorchRL's ``update_policy_weights_`` for the local and multi-process collectors; for
+    Ray's, one copy of the weights in Ray's object store, loaded by each remote collector's own
+    ``update_policy_weights_`` (a Ray call, queued after the batch it is collecting, so its next batch uses them)
+    and waited for, so that a worker's failure is raised here. Nothing to join and no timeout (see
+    :func:`make_collector`)."""
+    from torchrl.collectors.distributed import RayCollector
+
+    if not isinstance(collector, RayCollector):
+        collector.update_policy_weights_()
+        return
+    import ray
+
+    weights = ray.put(TensorDict.from_module(policy).data.cpu())
+    ray.get([worker.update_policy_weights_.remote(weights) for worker in collector.remote_collectors])
 
 
 def reset_envs(collector, seed: int, numbering: ArrivalOrderTrajIds | None = None) -> None:

@@ -7,20 +7,34 @@ counters). :class:`~torchrl.checkpoint.CheckpointRotation` writes it and keeps t
 :class:`~torchrl.checkpoint.Checkpoint` writes it under a hidden name and renames it when complete, so a run
 killed while writing leaves the previous checkpoint intact. The manifest's metadata holds the run's config and
 frames. State dicts are ``torch.save`` files that TorchRL loads with ``weights_only=True``; the replay buffer
-is TorchRL's own ``dump``/``load`` (which also writes one small pickle, ``prefetch.pkl``).
+is TorchRL's own ``dump``/``load``: memory-mapped tensors, JSON, ``torch.save`` files loaded with
+``weights_only=True``, and one pickle, ``prefetch.pkl`` (the buffer's prefetch queue).
 
 What TorchRL's checkpoint does not do is done on top of it, by :class:`VerifiedCheckpoint`:
 
 * every component also records the size and SHA-256 of each file it wrote (``sha256sums.json``, inside the
   atomic rename), and loading refuses a checkpoint with a missing, truncated or altered file, naming it
   (TorchRL's manifest lists the files but does not check them: a missing buffer column loaded as zeros);
+* :func:`check_pickles` refuses, before anything is loaded, every pickle that the run would not have written:
+  the one pickle a run writes is ``prefetch.pkl``, whose content is fixed, since the trainer's buffers do not
+  prefetch (:data:`NO_PREFETCH_STATE`), so any other content, and any other pickle file (TensorDict's
+  ``pickle.pkl`` and ``other.pickle`` of non-tensor data) is refused unread. Saving refuses them too, so a
+  checkpoint that could not be resumed is never written;
 * :func:`config_differences` names the config keys a resumed run changed, which
   :func:`check_resumable` compares from the manifest's metadata before any payload is read.
+
+Only resume a checkpoint you trust (your own runs'). The digests catch damage, not tampering: whoever can write
+the directory can rewrite ``sha256sums.json`` too. The pickle check stops the one way a checkpoint of this
+trainer would otherwise run code as soon as it is read, but the rest is still read by ``torch.load``
+(``weights_only=True``: tensors and plain containers only, unless ``TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD`` is set)
+and by TensorDict's memory-map loader (which looks up, and for a tensorclass imports, the class each
+``meta.json`` names), and none of it is checked for plausible values.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import pickle
 import shutil
 from collections.abc import Collection, Mapping
 from pathlib import Path
@@ -46,8 +60,11 @@ __all__ = [
     "latest_checkpoint",
     "remove_partial_writes",
     "check_resumable",
+    "check_pickles",
     "config_differences",
     "DIGEST_FILE",
+    "PREFETCH_FILE",
+    "NO_PREFETCH_STATE",
     "run_config",
     "restore",
     "load_components",
@@ -57,10 +74,46 @@ __all__ = [
 DIGEST_FILE = "sha256sums.json"
 _PREFIX = "frames"
 
+#: The pickle TorchRL's ``ReplayBuffer.dumps`` writes, on every dump, into the buffer's folder: its prefetch
+#: state (version, capacity and the queue of prefetched batches).
+PREFETCH_FILE = "prefetch.pkl"
+#: The prefetch state of a buffer that does not prefetch (capacity 0, nothing queued): what every trainer buffer
+#: writes (none is built with ``prefetch``), so the only ``prefetch.pkl`` a resume accepts.
+NO_PREFETCH_STATE = {"version": 1, "capacity": 0, "queue": ()}
+#: Its bytes as ``pickle.dump`` writes it (TorchRL uses the default protocol: 4 up to Python 3.13, 5 from 3.14).
+_NO_PREFETCH_PICKLES = frozenset(pickle.dumps(NO_PREFETCH_STATE, protocol=protocol)
+                                 for protocol in range(2, pickle.HIGHEST_PROTOCOL + 1))
+#: Names of pickles: TorchRL's prefetch.pkl, TensorDict's pickle.pkl (non-tensor data) and other.pickle.
+_PICKLE_SUFFIXES = (".pkl", ".pickle")
+
 
 def _sha256(path: Path) -> str:
     with path.open("rb") as file:
         return hashlib.file_digest(file, "sha256").hexdigest()
+
+
+def check_pickles(path: str | Path) -> None:
+    """Raises :class:`~torchrl.checkpoint.CheckpointError`, naming the file, if ``path`` (a checkpoint, or one of
+    its component folders) holds a pickle the run would not have written, reading nothing but ``prefetch.pkl``'s
+    few bytes, which must be those of :data:`NO_PREFETCH_STATE`: another prefetch state (a prefetching buffer's
+    queue of batches), any other ``*.pkl`` or ``*.pickle`` file, or a symbolic link (which a run never writes
+    and which could point the loaders at files outside the checkpoint)."""
+    path = Path(path)
+    if path.is_symlink():
+        raise CheckpointError(f"{path} is a symbolic link; a checkpoint holds only files and directories.")
+    for file in sorted(path.rglob("*")):  # (rglob does not descend into linked directories; they are refused)
+        if file.is_symlink():
+            raise CheckpointError(f"{file} is a symbolic link; a checkpoint holds only files and directories.")
+        if file.suffix.lower() not in _PICKLE_SUFFIXES:
+            continue
+        if file.name != PREFETCH_FILE or not file.is_file():
+            raise CheckpointError(f"{file} is a pickle, which this trainer never writes (unpickling it could run "
+                                  "any code); refused unread.")
+        if file.stat().st_size > max(map(len, _NO_PREFETCH_PICKLES)) or file.read_bytes() not in _NO_PREFETCH_PICKLES:
+            raise CheckpointError(f"{file} is not the prefetch state of a buffer that does not prefetch "
+                                  f"({NO_PREFETCH_STATE!r}), the only one this trainer writes; refused unread, since "
+                                  "unpickling it could run any code (a prefetching buffer's queue is not "
+                                  "checkpointed).")
 
 
 class FileDigestAdapter(CheckpointAdapter):
@@ -81,6 +134,7 @@ class FileDigestAdapter(CheckpointAdapter):
 
     def save(self, component: Any, path: Path, *, args: tuple[Any, ...], kwargs: Mapping[str, Any]) -> Any:
         value = self.adapter.save(component, path, args=args, kwargs=kwargs)
+        check_pickles(path)  # what a resume would refuse is not written (a prefetching buffer, pickled data)
         digests = {
             file.relative_to(path).as_posix(): {"size": file.stat().st_size, "sha256": _sha256(file)}
             for file in sorted(path.rglob("*")) if file.is_file()
@@ -107,8 +161,10 @@ def _default_adapter(component: Any) -> CheckpointAdapter:
 
 class VerifiedCheckpoint(Checkpoint):
     """TorchRL's :class:`~torchrl.checkpoint.Checkpoint` whose components record their files' sizes and
-    SHA-256 (:class:`FileDigestAdapter`), and whose :meth:`load` first refuses a checkpoint with a missing,
-    truncated or altered file.
+    SHA-256 (:class:`FileDigestAdapter`), and whose :meth:`load` first refuses a checkpoint with a pickle the run
+    would not have written (:func:`check_pickles`, always), or with a missing, truncated or altered file.
+
+    Only load checkpoints you trust: the digests catch damage, not tampering (see the module's docstring).
 
     Examples:
         >>> import tempfile, torch
@@ -127,9 +183,11 @@ class VerifiedCheckpoint(Checkpoint):
 
     @staticmethod
     def verify(path: str | Path, components: Collection[str] | None = None) -> None:
-        """Raises :class:`~torchrl.checkpoint.CheckpointError`, naming the file, if a file of the selected
-        components (default: all) is missing, has another size, or another SHA-256 than when it was saved."""
+        """Raises :class:`~torchrl.checkpoint.CheckpointError`, naming the file, if the checkpoint holds a pickle
+        the run would not have written (:func:`check_pickles`), or if a file of the selected components (default:
+        all) is missing, has another size, or another SHA-256 than when it was saved."""
         path = Path(path)
+        check_pickles(path)
         try:
             manifest = Checkpoint.manifest(path)
         except (CheckpointError, OSError) as error:
@@ -165,9 +223,12 @@ class VerifiedCheckpoint(Checkpoint):
     def load(self, path: str | Path, *, components: Collection[str] | None = None, verify: bool = True,
              **kwargs: Any) -> CheckpointLoadResult:
         """TorchRL's :meth:`~torchrl.checkpoint.Checkpoint.load`, after :meth:`verify` of the requested
-        components unless ``verify=False`` (when they were verified already)."""
+        components unless ``verify=False`` (when they were verified already); :func:`check_pickles` runs even
+        then."""
         if verify:
             self.verify(path, set(self.components) if components is None else components)
+        else:
+            check_pickles(path)
         return super().load(path, components=components, **kwargs)
 
 
@@ -183,6 +244,9 @@ def latest_checkpoint(rotation: CheckpointRotation) -> Path:
     unreadable, which would silently resume from an older one: that is refused here.
     """
     directory = rotation.directory
+    if not directory.exists():  # (nothing is created here: a mistyped resume= leaves no directory behind)
+        missing = directory.parent if not directory.parent.exists() else directory
+        raise FileNotFoundError(f"No checkpoint to resume from under {directory}: {missing} does not exist.")
     named = sorted(path for path in directory.glob(f"{_PREFIX}-*") if path.name[len(_PREFIX) + 1:].isdigit())
     latest = rotation.latest()
     if named and named[-1] != latest:
@@ -260,11 +324,16 @@ _NOT_COMPARED = ("resume", "progress_bar", "num_threads", "run_dir")
 
 
 def restore(cfg: DictConfig, rotation: CheckpointRotation, checkpoint: VerifiedCheckpoint) -> Path:
-    """Checks the latest checkpoint (the config first, from its manifest; then the size and digest of every
-    file) and loads all it holds but the collector and the RNG states, which come once the collector is built.
-    Returns its path."""
+    """Checks the latest checkpoint (no pickle the run would not have written; the config, from its manifest;
+    then the size and digest of every file) and loads all it holds but the collector and the RNG states, which
+    come once the collector is built. Returns its path."""
     remove_partial_writes(rotation)
     path = latest_checkpoint(rotation)
+    try:
+        check_pickles(path)
+    except CheckpointError as error:
+        raise CheckpointError(f"Checkpoint {path} cannot be resumed: {error} Only resume checkpoints you "
+                              "trust.") from error
     check_resumable(path, run_config(cfg))
     try:
         checkpoint.verify(path)

@@ -2,8 +2,10 @@
 
 Every key and its default is declared here (and for methods in :mod:`torchrl_lb.trainer.methods`), so that
 Hydra refuses a misspelt key or a value of the wrong type when the config is composed; the YAML files under
-``configs/`` only name tasks (``env/``) and bundles of settings (``experiment/``). Ranges and combinations are
-checked next, by :func:`torchrl_lb.trainer.validation.check_config`.
+``configs/`` only name tasks (``env/``) and bundles of settings (``experiment/``). A key added with ``+``, which
+Hydra lets into a structured config, is refused next unless it goes into a dict field (``env.make_kwargs``,
+``collector.ray_init``, ``logger.kwargs``), along with ranges and combinations, by
+:func:`torchrl_lb.trainer.validation.check_config`.
 
     python sota-implementations/train.py algo=dqn algo.lr=3e-4 method=lb_dr --cfg job   # the composed config
 """
@@ -207,7 +209,8 @@ class BufferConfig:
 class CheckpointConfig:
     """TorchRL checkpoints (``torchrl.checkpoint``) under ``<run dir>/checkpoints/frames-<n>/``. Every checkpoint
     also reseeds and resets the envs (cutting their episodes), so that a resumed run continues exactly like an
-    uninterrupted one."""
+    uninterrupted one. Only resume checkpoints you trust: a checkpoint is read by ``torch.load`` and TorchRL's
+    loaders, and its digests catch damage, not tampering (:mod:`torchrl_lb.trainer.checkpoint`)."""
 
     every_frames: int = 10_000  # 0 disables checkpoints
     keep: int = 2  # how many of the latest are kept; may change on resume
@@ -240,7 +243,9 @@ class TrainConfig:
     # torch's intra-op threads (null: torch's default, all cores). Use 1 when several runs share the machine
     # (a parallel sweep): two 2-thread runs on 2 cores train about 10x slower than two 1-thread runs.
     num_threads: Optional[int] = None
-    resume: Optional[str] = None  # resume the run in this directory from its latest checkpoint (same config)
+    # Resume the run in this directory from its latest checkpoint (same config). Only a trusted directory: what
+    # is checked, and what is not, is in torchrl_lb/trainer/checkpoint.py.
+    resume: Optional[str] = None
     # Where the run writes its logs, config and checkpoints: Hydra's output directory.
     run_dir: str = "${hydra:runtime.output_dir}"
 

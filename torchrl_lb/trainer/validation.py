@@ -1,13 +1,17 @@
-"""Config checks that run before anything is built or trained: every numeric knob in its range, every impossible
-combination refused, the determinism that lb-DR needs, and writable output directories.
+"""Config checks that run before anything is built or trained: every key declared by the schema, every numeric
+knob in its range, every impossible combination refused, the determinism that lb-DR needs, and writable output
+directories.
 
 A run that would train with NaN losses, log NaN, never update, or fail at its first checkpoint after an hour of
 training is refused here instead, with the knob named.
 """
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 import tempfile
+import typing
 from dataclasses import dataclass
 from numbers import Integral, Real
 from pathlib import Path
@@ -15,10 +19,11 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, TrainConfig
 from torchrl_lb.trainer.determinism import env_stochasticity
-from torchrl_lb.trainer.methods import method_of
+from torchrl_lb.trainer.methods import METHODS, method_of
 
-__all__ = ["Range", "RANGES", "check_config", "check_outputs", "env_stochasticity"]
+__all__ = ["Range", "RANGES", "check_config", "check_keys", "unknown_keys", "check_outputs", "env_stochasticity"]
 
 
 @dataclass(frozen=True)
@@ -116,9 +121,63 @@ RANGES: dict[str, Range] = {
 _MISSING = object()
 
 
+def check_keys(cfg: DictConfig) -> None:
+    """Refuses a key that no field of the schema declares (:func:`unknown_keys`), naming each with its dotted
+    path and the closest declared key.
+
+    Hydra refuses a misspelt ``algo.batchsize=32``, but a key added with ``+`` (``+algo.batchsize=32``) goes into
+    the structured config unchecked, and nothing would read it."""
+    unknown = unknown_keys(cfg)
+    if unknown:
+        raise ValueError(f"Unknown config key{'s' if len(unknown) > 1 else ''}: {'; '.join(unknown)}. Every key is "
+                         "declared in torchrl_lb/trainer/config.py and torchrl_lb/trainer/methods/ (`--cfg job` "
+                         "prints them); only env.make_kwargs, collector.ray_init and logger.kwargs take new keys.")
+
+
+def unknown_keys(cfg: DictConfig) -> list[str]:
+    """Every key of ``cfg`` that is not a field of its dataclass (:class:`~torchrl_lb.trainer.config.TrainConfig`,
+    recursively; ``algo`` and ``method`` by their ``name``), as ``"dotted.path"`` or ``"dotted.path (did you
+    mean dotted.other?)"``. A dict field (``Dict[str, Any]``: ``env.make_kwargs``, ``collector.ray_init``,
+    ``logger.kwargs``) takes any key: it is passed on as it is."""
+    tree = OmegaConf.to_container(cfg, resolve=False)  # interpolations are not resolved: only keys matter here
+    return _unknown_keys(tree, TrainConfig, "")
+
+
+def _unknown_keys(tree: dict, schema: type, prefix: str) -> list[str]:
+    names = [field.name for field in dataclasses.fields(schema)]
+    hints = typing.get_type_hints(schema)
+    unknown = []
+    for key, value in tree.items():
+        path = f"{prefix}{key}"
+        if key not in names:
+            if not prefix and key == "hydra":  # Hydra's own node (a config composed with return_hydra_config)
+                continue
+            close = difflib.get_close_matches(str(key), names, n=1)
+            unknown.append(f"{path} (did you mean {prefix}{close[0]}?)" if close else path)
+            continue
+        if not isinstance(value, dict):
+            continue
+        if schema is TrainConfig and key in ("algo", "method"):  # the group entry's dataclass, by its name
+            node = (ALGORITHM_CONFIGS if key == "algo" else METHODS).get(value.get("name"))
+        else:
+            node = _dataclass_of(hints[key])
+        if node is not None:  # (an unknown algo or method name is refused by name elsewhere)
+            unknown += _unknown_keys(value, node, f"{path}.")
+    return unknown
+
+
+def _dataclass_of(hint: Any) -> type | None:
+    """The dataclass a field holds (``X`` or ``Optional[X]``); None for a leaf, a list, or an open dict."""
+    if typing.get_origin(hint) is typing.Union:
+        hint = next((arg for arg in typing.get_args(hint) if arg is not type(None)), None)
+    return hint if isinstance(hint, type) and dataclasses.is_dataclass(hint) else None
+
+
 def check_config(cfg: DictConfig) -> None:
-    """Refuses, before anything is built or trained, a config that cannot run as meant: a knob out of its range,
-    an impossible combination, or lb-DR on a stochastic env."""
+    """Refuses, before anything is built or trained, a config that cannot run as meant: a key the schema does not
+    declare (:func:`check_keys`), a knob out of its range, an impossible combination, or lb-DR on a stochastic
+    env."""
+    check_keys(cfg)
     _check_ranges(cfg)
     method_of(cfg).check(cfg)
     _check_combinations(cfg)
