@@ -106,18 +106,16 @@ def test_the_n_step_flag_is_torchrl_done_keys_option(num_envs, steps):
 
 def test_torchrl_option_loses_the_flag_the_return_bound_reads():
     """``nstep_lb_dr``: the stored return-to-go is computed on the rows as stored, from the one-step rewards and
-    the one-step ``terminated``. With TorchRL's option the rows before a termination are stored terminated,
-    so their returns stop early: "bounds" that are not the return, some above it."""
+    the one-step ``terminated``. With TorchRL's option the rows before a termination would be stored terminated,
+    so their returns would stop early ("bounds" that are not the return, some above it): it is refused."""
     batches = streams(3, 7, writes=10, seed=1)
     reference = reference_returns(batches)
-    for transforms, exact in ((multi_step_transforms(N, GAMMA), True), (torchrl_option(), False)):
-        stored = fill(transforms, batches, attach_return=True)[:]
-        expected = torch.tensor([reference.get(i, -math.inf) for i in stored["row_id"].tolist()], dtype=torch.float64)
-        bound = stored[LOWER_BOUND_KEY].reshape(-1).double()
-        matches = torch.isclose(bound, expected, atol=1e-5) | ((bound == expected) & torch.isinf(expected))
-        assert bool(matches.all()) == exact
-        if not exact:  # and some of them above the return: not lower bounds
-            assert bool((bound > expected + 1e-5).any())
+    stored = fill(multi_step_transforms(N, GAMMA), batches, attach_return=True)[:]
+    expected = torch.tensor([reference.get(i, -math.inf) for i in stored["row_id"].tolist()], dtype=torch.float64)
+    bound = stored[LOWER_BOUND_KEY].reshape(-1).double()
+    assert bool((torch.isclose(bound, expected, atol=1e-5) | ((bound == expected) & torch.isinf(expected))).all())
+    with pytest.raises(ValueError, match="done_keys"):
+        fill(torchrl_option(), batches, attach_return=True)
 
 
 def test_a_termination_key_other_than_terminated_keeps_its_one_step_value():

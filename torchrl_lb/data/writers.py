@@ -106,6 +106,7 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _bookkeeping_state(self) -> dict[str, Any]:
         return {
             "made_with": self.spec.made_with(),
+            "refuted": self._refuted or "",
             "pending_keys": torch.from_numpy(self._pending_keys.copy()),
             "pending_rewards": torch.from_numpy(self._pending_rewards.copy()),
             "next_sequence": self._next_sequence,
@@ -152,6 +153,7 @@ class ReturnToGoWriter(RoundRobinWriter):
                 f"rewards of shape {tuple(rewards.shape)}; expected [N, {NUM_KEYS}] int64 and [N]."
             )
         self._next_sequence = int(state["next_sequence"])
+        self._refuted = state.get("refuted") or None
         layout = state.get("layout") or []
         if layout:  # what end_episodes needs before the next write
             self._layout = (torch.Size(layout[0]), torch.Size(layout[1]), getattr(torch, layout[2]))
@@ -209,6 +211,11 @@ class ReturnToGoWriter(RoundRobinWriter):
     def num_pending(self) -> int:
         """How many stored transitions still wait for their episode to end."""
         return len(self._pending_rewards)
+
+    @property
+    def storage(self):
+        """The storage this writer writes (and back-fills)."""
+        return self._storage
 
     @property
     def layout(self) -> tuple[torch.Size, torch.Size, torch.dtype] | None:

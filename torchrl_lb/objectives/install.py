@@ -101,9 +101,10 @@ def lower_bound(
         loss: one of :data:`SUPPORTED_LOSSES`, using TD(0) targets.
         bounds: the replay buffer (or its transform) that writes the bounds. Every transform in it that has a
             discount (``DiscountedReturnToGo``, ``MultiStepTransform``), and the buffer itself if it makes bounds
-            (``HindsightReplayBuffer``), must use the loss's; the loss must read the reward, done and
-            termination keys the bounds were made with (n-step: the termination flag
-            :class:`~torchrl_lb.transforms.KeepNextTermination` gathers), and must not standardise rewards
+            (``HindsightReplayBuffer``), must use the loss's; the loss must read the reward and termination
+            keys the bounds were made with (n-step: the termination flag
+            :class:`~torchrl_lb.transforms.KeepNextTermination` gathers) and their done key (or the termination
+            key as its done, as TorchRL's Atari recipe does), and must not standardise rewards
             (``average_rewards``); the bound key must be the one its bound-making transforms write; the buffer's
             writer must be the one :meth:`~torchrl_lb.DiscountedReturnToGo.attach` installed, and no sample-time
             transform may rewrite the reward or drop the bound. A mismatch raises, since it would bound a
@@ -282,7 +283,10 @@ def _made_with(gamma: float, transforms: list[Transform]) -> dict[str, Any] | No
         return None
     allowed: dict[str, set] = {}
     for maker in makers:
-        keys = {"reward": {maker.reward_key}, "done": {maker.done_key}, "terminated": {maker.terminated_key}}
+        # The loss's done may be the bound's termination (TorchRL's Atari recipe ends both at a life loss): the
+        # TD(0) target reads only the termination, and a done that is a termination ends no return early.
+        keys = {"reward": {maker.reward_key}, "done": {maker.done_key, maker.terminated_key},
+                "terminated": {maker.terminated_key}}
         keys["terminated"] |= {_under_next(t.out_key) for t in transforms if isinstance(t, KeepNextTermination)
                                and _under_next(t.terminated_key) == unravel_key(maker.terminated_key)}
         for name, full in keys.items():

@@ -76,8 +76,11 @@ def _discount_step(reward: float, gamma: float, ret: float, correction: float, s
             loose = max(gamma * loose, _SMALLEST)
     total = reward + product
     sum_error = _two_sum_error(reward, product, total)  # exact, gradual underflow included
+    inexact = spread > 0.0
     correction = gamma * correction + product_error + sum_error
     spread = gamma * spread + abs(product_error) + abs(sum_error)
+    if inexact and spread < _SMALLEST:  # an inexact step stays inexact, even where its error underflows
+        spread = _SMALLEST
     return total, correction, spread, loose
 
 
@@ -89,6 +92,8 @@ def _round_down(ret: float, correction: float, spread: float, loose: float, step
     operations on the correction errs by at most ``_U`` times a term bounded by ``spread`` (or, near underflow,
     by ``_TINY``), summed over at most ``steps`` steps, and ``loose`` bounds the errors left out of the
     correction. When every step was exact (``spread == loose == 0``) the computed return is the exact one."""
+    if not ret < np.inf:
+        return -np.inf  # a return beyond float64's range (or NaN from one): no bound
     if spread == 0.0 and loose == 0.0:
         return ret
     margin = (4.0 * steps + 8.0) * _U * spread + _TINY * (steps + 1) + 2.0 * loose

@@ -24,11 +24,13 @@ buffer then closes its unfinished episodes rather than stitching them across the
 """
 from __future__ import annotations
 
+import weakref
+
 import torch
 from tensordict import NestedKey, TensorDictBase, unravel_key
 from torchrl.data import DEFAULT_DONE_KEYS
 from torchrl.envs import MultiStepTransform
-from torchrl.envs.transforms import Transform
+from torchrl.envs.transforms import Compose, Transform
 
 from torchrl_lb._keys import FLAT_ENV_KEY
 
@@ -40,10 +42,26 @@ N_STEP_TERMINATED_KEY = "n_step_terminated"
 
 
 class _WriteGuard:
-    """Write-time ``_inv_call`` that passes ``None`` and empty batches on as ``None``, and sets ``rows_lost``
-    when the batch fails in it (read and reset by :class:`~torchrl_lb.DiscountedReturnToGo`)."""
+    """Write-time ``_inv_call`` that passes ``None`` and empty batches on as ``None``; when the batch fails in
+    it, sets ``rows_lost`` (read and reset by :class:`~torchrl_lb.DiscountedReturnToGo`) and empties the window
+    of every :class:`ResettableMultiStep` of the same buffer, whose rows from before the lost batch would
+    otherwise be joined to the rows after it."""
 
     rows_lost: bool = False
+    _compose: weakref.ref | None = None  # the Compose (the buffer's transforms) that holds it
+
+    def set_container(self, container) -> None:
+        super().set_container(container)
+        self._compose = weakref.ref(container) if isinstance(container, Compose) else None
+
+    def __getstate__(self) -> dict:
+        state = super().__getstate__()
+        state["_compose"] = None if self._compose is None else self._compose()  # travels with the copy
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        super().__setstate__(state)
+        self._compose = None if self._compose is None else weakref.ref(self._compose)
 
     def _inv_call(self, tensordict: TensorDictBase | None) -> TensorDictBase | None:
         if tensordict is None or tensordict.batch_size.numel() == 0:
@@ -52,10 +70,29 @@ class _WriteGuard:
             return self._write(tensordict)
         except Exception:
             self.rows_lost = True
+            for transform in _siblings(self):
+                if isinstance(transform, ResettableMultiStep):
+                    transform.end_episodes()
             raise
 
     def _write(self, tensordict: TensorDictBase) -> TensorDictBase | None:
         raise NotImplementedError
+
+
+def _siblings(transform: _WriteGuard) -> list[Transform]:
+    """Every transform of the ``Compose`` that holds ``transform`` (and of the ``Compose`` inside it), itself
+    included."""
+    root = None if transform._compose is None else transform._compose()
+    if root is None:
+        return [transform]
+    stack, found = [root], []
+    while stack:
+        node = stack.pop()
+        if isinstance(node, Compose):
+            stack.extend(node.transforms)
+        else:
+            found.append(node)
+    return found
 
 
 class FlattenBatch(_WriteGuard, Transform):
@@ -103,11 +140,7 @@ class ResettableMultiStep(_WriteGuard, MultiStepTransform):
     forgets them when a batch fails in it (their n-step windows would be completed across the lost rows)."""
 
     def _write(self, tensordict: TensorDictBase) -> TensorDictBase | None:
-        try:
-            return MultiStepTransform._inv_call(self, tensordict)  # (super() would be the guard)
-        except Exception:
-            self.end_episodes()
-            raise
+        return MultiStepTransform._inv_call(self, tensordict)  # (super() would be the guard, which clears it)
 
     def end_episodes(self) -> None:
         """Drops the held-back rows, e.g. before the collector's envs are reset: their n-step windows would

@@ -182,7 +182,6 @@ class DiscountedReturnToGo(Transform):
         self.read_reward_key = self.reward_key
         self._writer: ReturnToGoWriter | None = None
         self._buffer: weakref.ref | None = None  # the buffer attached to, whose writer must stay ours
-        self._holds_rows = False  # a MultiStepTransform among the buffer's transforms holds rows back
         self._pipeline: weakref.ref | None = None  # the buffer's transforms, checked when they change
         self._checked_pipeline: tuple[int, ...] = ()
 
@@ -282,10 +281,19 @@ class DiscountedReturnToGo(Transform):
         return tensordict
 
     def __getstate__(self) -> dict[str, Any]:
+        # The buffer and its transforms, held by weak reference, travel as themselves (a copy or pickle of the
+        # buffer holds them anyway) and are held weakly again by the copy; the checks run again on its next write.
         state = super().__getstate__()
-        state["_pipeline"] = state["_buffer"] = None  # weak references; the checks run again on the next write
+        for name in ("_buffer", "_pipeline"):
+            state[name] = None if state[name] is None else state[name]()
         state["_checked_pipeline"] = ()
         return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        for name in ("_buffer", "_pipeline"):
+            value = getattr(self, name)
+            setattr(self, name, None if value is None else weakref.ref(value))
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         # The writer computes the rows' bounds once they are stored. Until then they carry none, and no writer's
@@ -326,13 +334,20 @@ class DiscountedReturnToGo(Transform):
                 "DiscountedReturnToGo.attach: rows written through it would get no bound, or bounds of other rows. "
                 "Set the writer before attaching, or attach a new DiscountedReturnToGo to a new buffer."
             )
+        if buffer is not None and buffer.storage is not self._writer.storage:
+            raise RuntimeError(
+                "The replay buffer's storage was replaced (set_storage) after DiscountedReturnToGo.attach: its rows' "
+                "bounds were not made by this transform. Set the storage before attaching."
+            )
         self._check_pipeline()
 
     @property
     def upstream_holds_rows(self) -> bool:
         """Whether another write-time transform of the buffer holds rows back between writes (a
-        ``MultiStepTransform``'s window), which a saved buffer state does not keep."""
-        return self._holds_rows
+        ``MultiStepTransform``'s window), which a saved buffer state does not keep (read from the buffer's
+        transforms as they are now)."""
+        pipeline = None if self._pipeline is None else self._pipeline()
+        return any(isinstance(t, MultiStepTransform) for t in ([] if pipeline is None else _inverse_order(pipeline)))
 
     def take_lost_rows(self) -> bool:
         """Whether a batch failed in another write-time transform since the last call (those that record it:
@@ -353,12 +368,19 @@ class DiscountedReturnToGo(Transform):
         if ids == self._checked_pipeline:
             return
         read_reward_key = self.reward_key
-        self._holds_rows = False
         for transform in transforms:
             if transform is self:
                 continue
             if isinstance(transform, MultiStepTransform):
-                self._holds_rows = True
+                kept = {unravel_key(("next", key)) for key in transform.done_keys}
+                lost = [key for key in (self.done_key, self.terminated_key) if key not in kept]
+                if lost:
+                    raise ValueError(
+                        f"MultiStepTransform(done_keys={transform.done_keys}) gathers {lost} from n steps ahead over "
+                        "each row's own flags, so the return-to-go of the same buffer would end its episodes early "
+                        "(its bounds would not be returns). List them in its done_keys (torchrl_lb.transforms."
+                        "multi_step_transforms does, and keeps a gathered copy for the loss)."
+                    )
                 # MultiStep rewrites the reward into an n-step sum and keeps the one-step reward aside.
                 if self.reward_key in [unravel_key(("next", key)) for key in transform.reward_keys]:
                     read_reward_key = ("next", "original_reward")
