@@ -491,3 +491,120 @@ def test_returns_near_underflow_are_rounded_down(gamma, rewards, dtype):
     rb.extend(steps(rewards, [False] * (len(rewards) - 1) + [True], dtype=dtype))
     first = rb[:][LOWER_BOUND_KEY].reshape(-1)[0].item()
     assert Fraction(first) <= exact_returns(rewards, gamma)[0]
+
+
+# ------------------------------------------------------------------------------------------- found in review
+
+
+def test_a_copy_of_the_buffer_keeps_its_checks():
+    import copy
+
+    rb = DiscountedReturnToGo(0.5).attach(ReplayBuffer(storage=LazyTensorStorage(10)))
+    rb.extend(steps([1.0, 1.0], [False, True]))
+    twin = copy.deepcopy(rb)
+    twin.append_transform(RewardScaling(0.0, 0.1, in_keys=[("next", "reward")]))
+    with pytest.raises(ValueError, match="invert=True"):
+        twin.sample(2)
+
+
+def test_a_state_loaded_beside_n_step_transforms_added_after_attach():
+    def build():
+        rb = DiscountedReturnToGo(0.5).attach(ReplayBuffer(storage=LazyTensorStorage(16)))
+        for transform in multi_step_transforms(1, 0.5):  # appended after attach: the return runs after them
+            rb.append_transform(transform)
+        return rb
+
+    rb = build()
+    rb.extend(_env_rows([1.0, 1.0], [False, False], traj=[0, 0]))
+    restored = build()
+    restored.load_state_dict(rb.state_dict())
+    restored.extend(_env_rows([-100.0, 0.0], [True, False], traj=[0, 1]))
+    assert restored[:][LOWER_BOUND_KEY].reshape(-1).tolist()[0] == NEG_INF
+
+
+def test_a_batch_failing_before_multistep_empties_its_window():
+    """KeepNextTermination runs before MultiStep on writes: when it fails, MultiStep's window still holds rows from
+    before the lost batch, which must not be joined to the rows after it."""
+    rb = _n_step_buffer(0.5, n=2)
+    rewards = [1.0] * 5 + [-100.0] * 5 + [1.0] * 5
+    rb.extend(_env_rows(rewards[0:5], [False] * 5))
+    bad = _env_rows(rewards[5:10], [False] * 5)
+    del bad["next", "terminated"]
+    with pytest.raises(KeyError):
+        rb.extend(bad)
+    rb.extend(_env_rows(rewards[10:15], [False, False, True, False, False]))
+    got = rb[:][("next", "original_reward")].reshape(-1).tolist(), rb[:][LOWER_BOUND_KEY].reshape(-1).tolist()
+    for reward, bound in zip(*got):
+        assert bound == NEG_INF or bound <= 1.75, (reward, bound)  # 1.75: the best return after the gap
+
+
+def test_torchrl_multistep_that_gathers_the_termination_is_refused():
+    from torchrl.envs import MultiStepTransform
+
+    rb = ReplayBuffer(storage=LazyTensorStorage(10))
+    rb.append_transform(MultiStepTransform(2, 0.5, done_keys=["done", "truncated"]))
+    with pytest.raises(ValueError, match="done_keys"):
+        DiscountedReturnToGo(0.5).attach(rb)
+
+
+def test_a_storage_set_after_attach_is_refused():
+    rb = DiscountedReturnToGo(0.5).attach(ReplayBuffer(storage=LazyTensorStorage(10)))
+    rb.set_storage(LazyTensorStorage(10))
+    with pytest.raises(RuntimeError, match="storage was replaced"):
+        rb.extend(steps([1.0], [True]))
+
+
+def test_an_inexact_step_stays_inexact_where_its_error_underflows():
+    gamma, rewards = 2.0 ** -600, [0.0, 1.0, -1.0]
+    rb = DiscountedReturnToGo(gamma).attach(ReplayBuffer(storage=LazyTensorStorage(3)))
+    rb.extend(steps(rewards, [False, False, True], dtype=torch.float64))
+    for bound, exact in zip(rb[:][LOWER_BOUND_KEY].reshape(-1).tolist(), exact_returns(rewards, gamma)):
+        assert Fraction(bound) <= exact
+
+
+def test_a_refuted_floor_survives_a_state_round_trip():
+    def build():
+        return DiscountedReturnToGo(0.5, reward_floor=-1.0).attach(ReplayBuffer(storage=LazyTensorStorage(10)))
+
+    rb = build()
+    rb.extend(steps([0.0], [False]))
+    with pytest.raises(ValueError, match="below reward_floor"):
+        rb.extend(steps([-5.0], [False]))
+    restored = build()
+    restored.load_state_dict(rb.state_dict())
+    with pytest.raises(ValueError, match="refuses every later batch"):
+        restored.extend(steps([0.0], [True]))
+
+
+def test_goal_distance_bound_in_float64_near_gamma_one():
+    steps_ = torch.arange(1, 61)
+    for gamma in (1 - 1e-9, 1 - 3e-10, 1 - 1e-12, 1 - 1e-15):
+        for rewards in ("-1/0", "0/1"):
+            values = goal_distance_bound(steps_, gamma, rewards, dtype=torch.float64).tolist()
+            g = Fraction(gamma)
+            for d, v in zip(steps_.tolist(), values):
+                exact = -(1 - g ** d) / (1 - g) if rewards == "-1/0" else g ** d
+                assert Fraction(v) <= exact, (gamma, rewards, d)
+
+
+def test_a_batch_failing_in_a_later_write_time_transform_closes_the_episodes():
+    """A write-time transform that runs after the return-to-go (appended before attach) raises: the batch never
+    reaches the writer, and the next write finds it missing."""
+    from torchrl.envs.transforms import RenameTransform
+
+    rb = ReplayBuffer(storage=LazyTensorStorage(10))
+    rb.append_transform(RenameTransform(in_keys=["obs"], out_keys=["observation"]), invert=True)
+    DiscountedReturnToGo(0.5).attach(rb)
+
+    def rows(rewards, terminated):
+        data = steps(rewards, terminated)
+        data["obs"] = data.pop("observation")
+        return data
+
+    rb.extend(rows([1.0, 1.0], [False, False]))
+    lost = rows([-100.0, -100.0], [False, False])
+    del lost["obs"]
+    with pytest.raises(KeyError):
+        rb.extend(lost)
+    rb.extend(rows([1.0, 1.0], [False, True]))
+    assert bounds(rb) == [NEG_INF, NEG_INF, 1.5, 1.0]  # 1.875, 1.75 would be stitched across the lost -100s

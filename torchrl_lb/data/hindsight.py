@@ -6,6 +6,7 @@ actions reach it within ``d`` steps, so in a deterministic episodic task with -1
 """
 from __future__ import annotations
 
+import math
 import threading
 import weakref
 from pathlib import Path
@@ -50,9 +51,9 @@ class _Goals(NamedTuple):
 _SAMPLING = threading.local()
 
 
-#: Relative error allowed for the float64 formulas below (a few float64 roundings, amplified at most
-#: ``1 / (1 - gamma^d)``-fold by ``1 - gamma^d``): far above it, and far below float32's resolution.
-_GOAL_BOUND_MARGIN = 2.0 ** -30
+#: Relative error allowed for the float64 formulas below, which avoid cancellation (``expm1``, ``log1p``): far
+#: above their few float64 roundings, far below float32's resolution.
+_GOAL_BOUND_MARGIN = 2.0 ** -40
 
 
 def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0",
@@ -62,8 +63,14 @@ def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0"
     and rounded toward ``-inf`` into ``dtype``, so that it is never above the exact value."""
     if rewards not in ("-1/0", "0/1"):
         raise ValueError(f"rewards must be '-1/0' or '0/1', got {rewards!r}.")
-    discount = torch.pow(torch.as_tensor(float(gamma), dtype=torch.float64), steps.to(torch.float64))
-    value = -(1.0 - discount) / (1.0 - float(gamma)) if rewards == "-1/0" else discount
+    gamma = float(gamma)
+    # log(gamma) without cancellation: gamma - 1 is exact for gamma in [0.5, 1] (Sterbenz)
+    log_gamma = math.log1p(gamma - 1.0) if gamma >= 0.5 else math.log(gamma) if gamma > 0 else -math.inf
+    exponent = steps.to(torch.float64) * log_gamma
+    if rewards == "-1/0":  # -(1 - gamma^d) / (1 - gamma), with 1 - gamma^d = -expm1(d log gamma)
+        value = torch.expm1(exponent) / (1.0 - gamma)
+    else:
+        value = torch.exp(exponent)
     lowered = value - value.abs() * _GOAL_BOUND_MARGIN - 2.0 ** -1000
     return round_down_to(lowered, dtype)
 

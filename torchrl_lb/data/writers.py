@@ -191,6 +191,24 @@ class ReturnToGoWriter(RoundRobinWriter):
             super()._empty(empty_write_count=empty_write_count)
             self._reset_bookkeeping()
 
+    def recover_lost(self, stamp: int, transforms: list) -> None:
+        """A batch the transform let through (its rows stamped ``stamp``) never reached this writer. Stored by
+        ``rb[i] = rows`` (rows with that stamp in storage), or held back by a MultiStep that says so, nothing is
+        lost. Otherwise it failed on the way, in another write-time transform: the unfinished episodes are closed
+        without a bound and MultiStep windows emptied, so that nothing is stitched across the lost rows."""
+        with self._lock:
+            if any(getattr(t, "held_last", False) for t in transforms):
+                return
+            storage = self._storage
+            if storage is not None and storage.initialized and len(storage):
+                sequence = storage.get(slice(None)).get(WRITE_SEQUENCE_KEY, None)
+                if sequence is not None and bool((sequence == stamp).any()):
+                    return
+            self._reset_bookkeeping()
+        for transform in transforms:
+            if hasattr(transform, "end_episodes") and hasattr(transform, "held_last"):
+                transform.end_episodes()  # the n-step recipe's MultiStep: its window may hold rows from before
+
     def forget_stored_bounds(self) -> None:
         """Sets the bound of every stored row to ``-inf`` and forgets the unfinished episodes (e.g. when the
         transform is attached to a buffer that already holds rows: they keep no bound)."""
@@ -253,6 +271,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         """
         if self._refuted is not None:
             raise ValueError(self._refuted)
+        self.spec.arrived()
         if self.spec.take_lost_rows():  # a batch failed in another write-time transform: its rows are gone
             self._reset_bookkeeping()
         num_rows, row_size = data.batch_size.numel(), row_shape.numel()  # TensorDict.numel() is max(1, n)

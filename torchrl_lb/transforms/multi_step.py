@@ -128,7 +128,10 @@ class KeepNextTermination(_WriteGuard, Transform):
         self.terminated_key, self.out_key = terminated_key, out_key
 
     def _write(self, tensordict: TensorDictBase) -> TensorDictBase:
-        tensordict.set(("next", self.out_key), tensordict.get(("next", self.terminated_key)).clone())
+        terminated = tensordict.get(("next", self.terminated_key), None)
+        if terminated is None:
+            raise KeyError(f"KeepNextTermination: the batch has no {('next', self.terminated_key)!r} to keep.")
+        tensordict.set(("next", self.out_key), terminated.clone())
         return tensordict
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
@@ -139,8 +142,14 @@ class ResettableMultiStep(_WriteGuard, MultiStepTransform):
     """:class:`~torchrl.envs.MultiStepTransform` that can forget the last ``n_steps`` rows it holds back, and
     forgets them when a batch fails in it (their n-step windows would be completed across the lost rows)."""
 
+    #: Whether the last batch was all held back (nothing handed on yet): it did not fail on its way to the writer.
+    held_last: bool = False
+
     def _write(self, tensordict: TensorDictBase) -> TensorDictBase | None:
-        return MultiStepTransform._inv_call(self, tensordict)  # (super() would be the guard, which clears it)
+        self.held_last = False
+        out = MultiStepTransform._inv_call(self, tensordict)  # (super() would be the guard, which clears it)
+        self.held_last = out is None
+        return out
 
     def end_episodes(self) -> None:
         """Drops the held-back rows, e.g. before the collector's envs are reset: their n-step windows would

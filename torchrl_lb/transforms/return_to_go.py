@@ -19,7 +19,9 @@ round-robin writer where each row lands and back-fills the bounds there (keyed b
 """
 from __future__ import annotations
 
+import itertools
 import math
+import threading
 import weakref
 from fractions import Fraction
 from typing import Any
@@ -108,8 +110,12 @@ class DiscountedReturnToGo(Transform):
     (``rb.append_transform(t, invert=True)``): the bound then follows, as it is computed on the stored rows.
 
     ``rb[i] = rows`` (TorchRL's ``__setitem__``, which runs this transform's ``inv`` but not the writer) stores the
-    rows with no bound, and they are never back-filled. Replacing the writer after :meth:`attach`
-    (``rb.set_writer``) is refused at the next write or sample.
+    rows with no bound, and they are never back-filled. Replacing the writer or the storage after :meth:`attach`
+    (``rb.set_writer``, ``rb.set_storage``) is refused at the next write or sample. A batch that fails in a
+    write-time transform that runs after this one (it runs first when attached last, as :meth:`attach` does) never
+    reaches the writer: the next write finds it missing and closes the unfinished episodes without a bound (and
+    empties the windows of :func:`~torchrl_lb.transforms.multi_step_transforms`' MultiStep), rather than
+    stitching them across it.
 
     Examples:
         >>> import torch
@@ -182,6 +188,10 @@ class DiscountedReturnToGo(Transform):
         self.read_reward_key = self.reward_key
         self._writer: ReturnToGoWriter | None = None
         self._buffer: weakref.ref | None = None  # the buffer attached to, whose writer must stay ours
+        # Per thread, the token of the last batch this transform let through on its way to the writer (None once
+        # the writer has it): a token still there at the next write is a batch lost on the way (see _inv_call).
+        self._in_flight = threading.local()
+        self._tokens = itertools.count()
         self._pipeline: weakref.ref | None = None  # the buffer's transforms, checked when they change
         self._checked_pipeline: tuple[int, ...] = ()
 
@@ -280,6 +290,14 @@ class DiscountedReturnToGo(Transform):
             self.check_buffer()
         return tensordict
 
+    def arrived(self) -> None:
+        """Called by the writer when a batch reaches it: this thread has no batch on the way."""
+        self._in_flight.token = None
+
+    def _pipeline_transforms(self) -> list[Transform]:
+        pipeline = None if self._pipeline is None else self._pipeline()
+        return [] if pipeline is None else _inverse_order(pipeline)
+
     def __getstate__(self) -> dict[str, Any]:
         # The buffer and its transforms, held by weak reference, travel as themselves (a copy or pickle of the
         # buffer holds them anyway) and are held weakly again by the copy; the checks run again on its next write.
@@ -287,10 +305,12 @@ class DiscountedReturnToGo(Transform):
         for name in ("_buffer", "_pipeline"):
             state[name] = None if state[name] is None else state[name]()
         state["_checked_pipeline"] = ()
+        state["_in_flight"], state["_tokens"] = None, next(self._tokens)
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         super().__setstate__(state)
+        self._in_flight, self._tokens = threading.local(), itertools.count(self._tokens)
         for name in ("_buffer", "_pipeline"):
             value = getattr(self, name)
             setattr(self, name, None if value is None else weakref.ref(value))
@@ -309,6 +329,11 @@ class DiscountedReturnToGo(Transform):
             raise TypeError(f"DiscountedReturnToGo writes TensorDicts, got {type(tensordict).__name__}.")
         if tensordict.batch_size.numel() == 0:
             return None  # an empty batch: the buffer stores nothing
+        previous = getattr(self._in_flight, "token", None)
+        if previous is not None:  # this thread's last batch never reached the writer
+            self._writer.recover_lost(_token_stamp(previous), self._pipeline_transforms())
+        token = next(self._tokens)
+        self._in_flight.token = token
         reward = tensordict.get(self.reward_key, None)
         layout = self._writer.layout
         if reward is not None or layout is not None:
@@ -316,7 +341,7 @@ class DiscountedReturnToGo(Transform):
                 torch.float64 if reward.dtype == torch.float64 else torch.float32)
             shape = reward.shape if reward is not None else (*tensordict.batch_size, *layout[1])
             tensordict.set(self.bound_key, torch.full(shape, -math.inf, dtype=dtype, device=tensordict.device))
-        tensordict.set(WRITE_SEQUENCE_KEY, torch.full(tensordict.batch_size, -1, dtype=torch.long,
+        tensordict.set(WRITE_SEQUENCE_KEY, torch.full(tensordict.batch_size, _token_stamp(token), dtype=torch.long,
                                                       device=tensordict.device))
         return tensordict
 
@@ -407,6 +432,12 @@ class DiscountedReturnToGo(Transform):
             f"{type(self).__name__}(gamma={self.gamma}, reward_key={self.reward_key}, "
             f"bound_key={self.bound_key}, reward_floor={self.reward_floor}, pending={self.num_pending})"
         )
+
+
+def _token_stamp(token: int) -> int:
+    """The sequence number rows carry on their way to the writer: negative (the writer's are >= 0) and distinct
+    per batch (-1 is a slot no row was written to), so that rows stored around the writer can be found."""
+    return -token - 2
 
 
 def _drops(transform: Transform, key: tuple | str) -> bool:
