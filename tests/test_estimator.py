@@ -172,3 +172,35 @@ def test_bound_against_a_vector_target_must_match_it():
         est.value_estimate(data, next_value=torch.ones(2, 3))
     data.set(LOWER_BOUND_KEY, torch.full((2, 3), 4.0))
     assert est.value_estimate(data, next_value=torch.ones(2, 3)).eq(4.0).all()
+
+
+def test_the_bounded_target_compiles_without_a_graph_break():
+    """``torch.compile(fullgraph=True)`` of the bounded target: equal to eager, with no host sync in the graph
+    (a NaN or +inf bound is dropped there and counted, not raised)."""
+    from tensordict import TensorDict
+
+    from torchrl_lb import LowerBoundedTDEstimator
+
+    estimator = LowerBoundedTDEstimator(gamma=0.9, value_network=None, alpha=0.5)
+    compiled = torch.compile(estimator.value_estimate, fullgraph=True, backend="eager")
+    n = 32
+    generator = torch.Generator().manual_seed(0)
+    bound = torch.randn(n, 1, generator=generator) * 3
+    bound[::4] = -torch.inf
+    batch = TensorDict({"lower_bound": bound, "next": {
+        "reward": torch.randn(n, 1, generator=generator), "done": torch.zeros(n, 1, dtype=torch.bool),
+        "terminated": torch.rand(n, 1, generator=generator) < 0.2}}, [n])
+    next_value = torch.randn(n, 1, generator=generator)
+    expected = estimator.value_estimate(batch.clone(), next_value=next_value)
+    assert torch.equal(compiled(batch.clone(), next_value=next_value), expected)
+    assert estimator.diagnostics["frac_invalid_bound"].item() == 0.0  # (compiled only: eagerly it raises)
+    bad = batch.clone()
+    bad["lower_bound"][1] = torch.nan
+    unbounded = estimator.value_estimate(batch.clone().set("lower_bound", torch.full_like(bound, -torch.inf)),
+                                         next_value=next_value)
+    out = compiled(bad.clone(), next_value=next_value)
+    assert torch.equal(out[1], unbounded[1])  # the NaN bound is dropped: row 1 keeps its plain target
+    assert torch.equal(out[2:], expected[2:]) and torch.equal(out[0], expected[0])
+    assert estimator.diagnostics["frac_invalid_bound"].item() == pytest.approx(1 / n)
+    with pytest.raises(ValueError, match="NaN"):  # eager still refuses it
+        estimator.value_estimate(bad, next_value=next_value)

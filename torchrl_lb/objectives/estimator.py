@@ -42,7 +42,10 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
     bound exceeds the target (the paper's Figures 5 and 7).
 
     A bound of ``NaN`` or ``+inf`` would make the loss NaN whatever ``alpha`` is: each batch is checked (one
-    reduction and a host sync) and such a batch raises. A bound in another floating dtype than the target's is
+    reduction and a host sync) and such a batch raises. Under ``torch.compile`` the estimator has no graph break:
+    such bounds are dropped (``-inf``) instead and counted in ``diagnostics["frac_invalid_bound"]``, which the
+    caller checks outside the graph, and the keys and discount are those :func:`~torchrl_lb.lower_bound`
+    checked eagerly. A bound in another floating dtype than the target's is
     converted toward ``-inf``, so that it never rises (float32 to bfloat16, float16 to bfloat16, ...).
 
     :func:`~torchrl_lb.lower_bound` records what the buffer's bounds were made with (:attr:`made_with`: the
@@ -136,16 +139,22 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
             self.diagnostics = {}
             return target
         bound = round_down_to(_shaped_like(bound, target, self.tensor_keys.lower_bound), target.dtype)
-        if not bool((bound < torch.inf).all()):  # NaN or +inf: the loss would be NaN, whatever alpha
+        valid = bound < torch.inf  # NaN or +inf: the loss would be NaN, whatever alpha
+        if not torch.compiler.is_compiling() and not bool(valid.all()):
             raise ValueError(
                 f"LowerBoundedTDEstimator: the batch carries NaN or +inf bounds under {self.tensor_keys.lower_bound!r} "
                 "(no lower bound of a finite value can be +inf; -inf means 'no bound'). Check what writes them."
             )
+        # Compiled, the check above would break the graph (a host sync): such a bound is dropped instead, and
+        # counted in diagnostics["frac_invalid_bound"] for the caller to refuse.
+        bound = torch.where(valid, bound, -torch.inf)
         bounded_target = torch.maximum(bound, target)
         if self.alpha != 1.0:
             # lerp is exact at both ends: (y, y, a) -> y and (y, m, 1) -> m.
             bounded_target = torch.lerp(target, bounded_target, self.alpha)
         self.diagnostics = self._diagnose(bound.detach(), target.detach(), bounded_target.detach())
+        if torch.compiler.is_compiling():  # (eagerly, an invalid bound has raised)
+            self.diagnostics["frac_invalid_bound"] = (~valid).float().mean()
         kind = tensordict.get(self.tensor_keys.lower_bound_kind, None)
         if kind is not None:
             higher = bound.detach() > target.detach()
@@ -161,8 +170,8 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
             return
         keys = self.tensor_keys
         current = (keys.reward, keys.done, keys.terminated, self.gamma.dtype)
-        if current == self._checked:
-            return
+        if current == self._checked or torch.compiler.is_compiling():
+            return  # (lower_bound checked it in eager mode; the discount's value would be a host sync here)
         for name in ("reward", "done", "terminated"):
             key, allowed = unravel_key(getattr(keys, name)), self.made_with[name]
             if key not in allowed:
