@@ -43,6 +43,7 @@ from torchrl_lb.trainer.envs import env_factory
 from torchrl_lb.trainer.evaluation import eval_policy, evaluate
 from torchrl_lb.trainer.methods import make_storage, method_of
 from torchrl_lb.trainer.schedules import linear_lr, set_lr
+from torchrl_lb.trainer.update import gradient_step, maybe_compile
 from torchrl_lb.trainer.validation import check_config, check_outputs
 
 register_configs()
@@ -109,18 +110,14 @@ def main(cfg: DictConfig) -> dict[str, float]:
         if resume_from is not None:
             load_components(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws numbers
 
+        # One gradient step (loss with its bounded target, backward, clipping, Adam), compiled if compile.enabled.
+        optimize = maybe_compile(gradient_step(algo, optimizer, extra_losses, cfg.algo.max_grad_norm), cfg.compile)
+
         def update(batch, *, report: bool) -> dict[str, float]:
             """One gradient step on ``batch`` (and a target update when due); with ``report``, the metrics of this
             update (done once per batch, since only the last update's are logged and the Q readout costs a pass)."""
-            losses = algo.loss(batch)
-            for name, term in extra_losses.items():  # the algorithm's (action penalty) and the method's
-                losses[name] = term(batch)
-            optimizer.zero_grad(set_to_none=True)
             # every term, but the actor's only on its turn (algo.policy_delay; Adam skips what has no gradient)
-            algo.backward(losses, actor_step=(counters["updates"] + 1) % cfg.algo.policy_delay == 0)
-            if cfg.algo.max_grad_norm is not None:
-                torch.nn.utils.clip_grad_norm_(algo.loss.parameters(), cfg.algo.max_grad_norm)
-            optimizer.step()
+            losses = optimize(batch, (counters["updates"] + 1) % cfg.algo.policy_delay == 0)
             counters["updates"] += 1
             if algo.target_updater is not None and counters["updates"] % cfg.algo.target_update_every == 0:
                 algo.target_updater.step()
@@ -132,6 +129,8 @@ def main(cfg: DictConfig) -> dict[str, float]:
             prefix = getattr(estimator, "diagnostics_prefix", "lower_bound")
             for key, value in getattr(estimator, "diagnostics", {}).items():
                 metrics[f"{prefix}/{key}"] = float(value)
+            if metrics.get(f"{prefix}/frac_invalid_bound", 0.0) > 0:  # compiled: dropped in the graph, refused here
+                raise ValueError("The sampled batch carried NaN or +inf bounds: check what writes them.")
             return metrics
 
         # The loop: collect, store (the bound is made as rows are written), update, evaluate, log, checkpoint.

@@ -319,8 +319,9 @@ def run_config(cfg: DictConfig) -> dict:
     return config
 
 
-#: Top-level keys a resumed run may change (run_dir is not even resolved: outside a Hydra run it has no value).
-_NOT_COMPARED = ("resume", "progress_bar", "num_threads", "run_dir")
+#: Top-level keys a resumed run may change (run_dir is not even resolved: outside a Hydra run it has no value;
+#: compile changes how each step is computed, not what it computes, up to float rounding).
+_NOT_COMPARED = ("resume", "progress_bar", "num_threads", "run_dir", "compile")
 
 
 def restore(cfg: DictConfig, rotation: CheckpointRotation, checkpoint: VerifiedCheckpoint) -> Path:

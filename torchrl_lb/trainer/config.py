@@ -226,6 +226,19 @@ class EvalConfig:
 
 
 @dataclass
+class CompileConfig:
+    """``torch.compile`` of each gradient step (the loss with its bounded target, the backward pass, clipping and
+    the optimiser step), as TorchRL's sota scripts compile their update. Without a C++ compiler (which
+    inductor's CPU backend needs) the run says so once and trains eagerly. Inductor's caches (on by default, under
+    ``cache_dir`` if given, else torch's default directory) keep the compiled graphs between runs, so a sweep
+    compiles once per shape."""
+
+    enabled: bool = False
+    mode: Optional[str] = None  # torch.compile's mode: null (its default), reduce-overhead, max-autotune, ...
+    cache_dir: Optional[str] = None  # TORCHINDUCTOR_CACHE_DIR for the run; null: torch's default
+
+
+@dataclass
 class TrainConfig:
     """One run: the task, the algorithm, the method, and how it is collected, stored, evaluated and logged."""
 
@@ -237,6 +250,7 @@ class TrainConfig:
     buffer: BufferConfig = field(default_factory=BufferConfig)
     checkpoint: CheckpointConfig = field(default_factory=CheckpointConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    compile: CompileConfig = field(default_factory=CompileConfig)
     seed: int = 0
     total_frames: int = 20_000
     progress_bar: bool = True

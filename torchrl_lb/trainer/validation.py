@@ -197,6 +197,10 @@ def _check_ranges(cfg: DictConfig) -> None:
 
 
 def _check_combinations(cfg: DictConfig) -> None:
+    from torchrl_lb.trainer.update import COMPILE_MODES
+
+    if cfg.compile.mode not in COMPILE_MODES:
+        raise ValueError(f"compile.mode must be one of {COMPILE_MODES}, got {cfg.compile.mode!r}.")
     algo = cfg.algo
     if algo.name == "redq" and algo.sub_sample_len >= algo.num_qvalue_nets:
         raise ValueError(f"algo.sub_sample_len ({algo.sub_sample_len}) must be below algo.num_qvalue_nets "
