@@ -37,6 +37,7 @@ from torchrl_lb.transforms.discounting import (
     truncated_returns,
     write_live,
 )
+from torchrl_lb.transforms.multi_step import empty_windows, held_back
 
 if TYPE_CHECKING:
     from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
@@ -197,7 +198,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         lost. Otherwise it failed on the way, in another write-time transform: the unfinished episodes are closed
         without a bound and MultiStep windows emptied, so that nothing is stitched across the lost rows."""
         with self._lock:
-            if any(getattr(t, "held_last", False) for t in transforms):
+            if held_back(transforms):
                 return
             storage = self._storage
             if storage is not None and storage.initialized and len(storage):
@@ -205,9 +206,7 @@ class ReturnToGoWriter(RoundRobinWriter):
                 if sequence is not None and bool((sequence == stamp).any()):
                     return
             self._reset_bookkeeping()
-        for transform in transforms:
-            if hasattr(transform, "end_episodes") and hasattr(transform, "held_last"):
-                transform.end_episodes()  # the n-step recipe's MultiStep: its window may hold rows from before
+        empty_windows(transforms)  # the n-step recipe's MultiStep: its window may hold rows from before
 
     def forget_stored_bounds(self) -> None:
         """Sets the bound of every stored row to ``-inf`` and forgets the unfinished episodes (e.g. when the

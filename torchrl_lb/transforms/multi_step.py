@@ -70,13 +70,24 @@ class _WriteGuard:
             return self._write(tensordict)
         except Exception:
             self.rows_lost = True
-            for transform in _siblings(self):
-                if isinstance(transform, ResettableMultiStep):
-                    transform.end_episodes()
+            empty_windows(_siblings(self))
             raise
 
     def _write(self, tensordict: TensorDictBase) -> TensorDictBase | None:
         raise NotImplementedError
+
+
+def empty_windows(transforms: list[Transform]) -> None:
+    """Drops the rows every :class:`ResettableMultiStep` among ``transforms`` holds back: after a lost batch they
+    would be joined to the rows that follow it."""
+    for transform in transforms:
+        if isinstance(transform, ResettableMultiStep):
+            transform.end_episodes()
+
+
+def held_back(transforms: list[Transform]) -> bool:
+    """Whether a :class:`ResettableMultiStep` among ``transforms`` held all of its last batch back."""
+    return any(isinstance(transform, ResettableMultiStep) and transform.held_last for transform in transforms)
 
 
 def _siblings(transform: _WriteGuard) -> list[Transform]:
