@@ -111,6 +111,11 @@ def main(cfg: DictConfig) -> dict[str, float]:
         cleanup.callback(logger.close)  # flushes; finishes a W&B run
         if resume_from is not None:
             load_components(checkpoint, resume_from, ["rng"])  # last: building the collector and logger draws numbers
+            # The saved run's envs are gone (make_collector started new episodes): close what the buffer holds of
+            # their episodes, and give the new ones new trajectory ids.
+            method.before_reset(rb)
+            if traj_ids is not None:
+                traj_ids.forget_open()
 
         # One gradient step (loss with its bounded target, backward, clipping, Adam), compiled if compile.enabled.
         optimize = maybe_compile(gradient_step(algo, optimizer, extra_losses, cfg.algo.max_grad_norm), cfg.compile)
@@ -171,8 +176,9 @@ def main(cfg: DictConfig) -> dict[str, float]:
             progress.set_postfix({k: f"{v:.3g}" for k, v in metrics.items() if k.startswith("eval/")})
             if counters["next_checkpoint"] <= frames < cfg.total_frames:
                 counters["next_checkpoint"] += cfg.checkpoint.every_frames
-                method.before_reset(rb)  # the reset below cuts every episode: store or close what the buffer holds
-                reset_envs(collector, cfg.seed + frames, traj_ids)
+                if cfg.checkpoint.reset_envs:  # new episodes here too, as a resume from this checkpoint starts
+                    method.before_reset(rb)
+                    reset_envs(collector, cfg.seed + frames, traj_ids)
                 rotation.save(checkpoint, step=frames, metadata={"frames": frames, "config": run_config(cfg)})
         progress.close()
     record_stop(run_dir)

@@ -1,5 +1,6 @@
-"""A run killed with SIGKILL and resumed from its last checkpoint logs the same metrics afterwards as an
-uninterrupted run; broken or foreign checkpoints give clear errors."""
+"""Saving a checkpoint changes nothing in training; a run resumed from one starts new episodes there, and logs
+afterwards what an uninterrupted run logs whose saves start new episodes too (``checkpoint.reset_envs``); a run
+killed with SIGKILL resumes exactly; broken or foreign checkpoints give clear errors."""
 import json
 import os
 import signal
@@ -9,12 +10,14 @@ import time
 from pathlib import Path
 
 import pytest
-from trainer_configs import SMOKE, config, run_logs, train
+from trainer_configs import SMOKE, config, run_logs, train, write_series
 
 
 ROOT = Path(__file__).resolve().parents[1]
 RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=3000",
        "algo.updates_per_batch=10", "checkpoint.every_frames=500", "eval.every_frames=500"]
+#: Every save also starts new episodes, as a resume does: an interrupted run then logs what it logs uninterrupted.
+RESETTING = "checkpoint.reset_envs=true"
 
 
 def _checkpoints(run_dir: Path) -> list[Path]:
@@ -33,11 +36,11 @@ def _metrics(run_dir: Path) -> dict[str, dict[int, float]]:
 
 def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
     reference = tmp_path / "reference"
-    train(config(*RUN), run_dir=reference)
+    train(config(*RUN, RESETTING), run_dir=reference)
 
     killed = tmp_path / "killed"
     process = subprocess.Popen(
-        [sys.executable, str(ROOT / "sota-implementations" / "train.py"), *RUN, f"hydra.run.dir={killed}"],
+        [sys.executable, str(ROOT / "sota-implementations" / "train.py"), *RUN, RESETTING, f"hydra.run.dir={killed}"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT,
     )
     deadline = time.monotonic() + 120
@@ -53,7 +56,7 @@ def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
 
     killed_provenance = json.loads((killed / "provenance.json").read_text())
     assert killed_provenance["stopped"] is None and killed_provenance["resumes"] == []  # killed: never stopped
-    train(config(*RUN, f"resume={killed}"), run_dir=tmp_path / "unused")
+    train(config(*RUN, RESETTING, f"resume={killed}"), run_dir=tmp_path / "unused")
     provenance = json.loads((killed / "provenance.json").read_text())  # the resume is recorded, the start kept
     assert provenance["started"] == killed_provenance["started"] and len(provenance["resumes"]) == 1
     assert provenance["stopped"] is not None and provenance["config_hash"] == killed_provenance["config_hash"]
@@ -64,6 +67,25 @@ def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
         after = {step: value for step, value in values.items() if step > checkpoint_frames}
         assert after, name
         assert {step: resumed[name].get(step) for step in after} == after, name
+
+
+@pytest.mark.parametrize("run", [
+    ["algo=dqn", "env=mountaincar", "method=lb_dr"],
+    ["algo=dqn", "env=cartpole", "method=nstep_lb_dr"],
+    ["algo=sac", "env=pendulum", "method=td_lambda"],
+    ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single"],
+    ["experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd"],  # 2 worker processes
+], ids=lambda run: "-".join(part.split("=")[1] for part in run[:3]))
+def test_saving_checkpoints_changes_nothing_in_training(run, tmp_path):
+    """The same run logs the same metrics whether or not it saves, and however often: episodes go on across
+    a save, including held-back hindsight episodes, n-step windows and sliced trajectories."""
+    run = [*run, *SMOKE[1:], "total_frames=1000", "algo.updates_per_batch=3", "eval.every_frames=500"]
+    logs = {}
+    for every in (0, 200, 300):
+        train(config(*run, f"checkpoint.every_frames={every}"), run_dir=tmp_path / str(every))
+        logs[every] = _metrics(tmp_path / str(every))
+    assert not _checkpoints(tmp_path / "0") and len(_checkpoints(tmp_path / "300")) == 2  # (keep=2)
+    assert logs[200] == logs[0] and logs[300] == logs[0]
 
 
 def test_resume_refuses_a_different_config(tmp_path):
@@ -99,24 +121,35 @@ def test_a_mistyped_or_empty_resume_directory_is_refused_without_creating_anythi
 
 
 def _assert_resuming_from_first_checkpoint_logs_the_same(run: list[str], tmp_path: Path) -> dict:
-    """Runs ``run``, copies it with its first checkpoint only, resumes the copy; the metrics logged after that
-    checkpoint must be the uninterrupted run's. Returns the reference metrics."""
+    """Runs ``run`` (saves leave the episodes alone), copies it with its first checkpoint only and resumes the copy,
+    which starts new episodes there. Up to the second checkpoint, the resumed metrics must be those of ``run`` with
+    ``checkpoint.reset_envs`` (whose saves start new episodes, and whose later saves then differ): a resume goes on
+    exactly where a save that resets the envs leaves a run. Returns the reference metrics up to there."""
     import shutil
 
-    reference = tmp_path / "reference"
-    train(config(*run), run_dir=reference)
+    saved, reference = tmp_path / "saved", tmp_path / "reference"
+    train(config(*run), run_dir=saved)
+    train(config(*run, RESETTING), run_dir=reference)
     resumed = tmp_path / "resumed"
-    shutil.copytree(reference, resumed)
+    shutil.copytree(saved, resumed)
+    first, second = map(_frames, _checkpoints(saved)[:2])
     for later in _checkpoints(resumed)[1:]:
         shutil.rmtree(later)
+    for name, rows in run_logs(resumed, rates=True).items():  # the copy's logs end at its checkpoint, as if killed
+        write_series(resumed, name, [(step, value) for step, value in rows if step <= first])
     train(config(*run, f"resume={resumed}"))
-    expected, got = _metrics(reference), _metrics(resumed)
-    first = _frames(_checkpoints(reference)[0])
-    for name, values in expected.items():
-        after = {step: value for step, value in values.items() if step > first}
-        assert after, name
-        assert {step: got[name].get(step) for step in after} == after, name
-    return expected
+
+    def between_saves(metrics: dict) -> dict:
+        cut = {name: {step: value for step, value in values.items() if first < step <= second}
+               for name, values in metrics.items()}
+        return {name: values for name, values in cut.items() if values}
+
+    between, kept = between_saves(_metrics(reference)), between_saves(_metrics(saved))
+    assert any(name.startswith("train/loss") for name in between)
+    assert between_saves(_metrics(resumed)) == between
+    # (not vacuous: the run that kept its episodes across the save logged something else after it)
+    assert kept != between
+    return between
 
 
 def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_path):
@@ -178,4 +211,4 @@ def test_sub_trajectory_method_resumes_exactly_with_two_worker_processes(tmp_pat
            "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
     assert config(*run).collector.kind == "multi_sync" and config(*run).collector.num_workers == 2
     expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
-    assert len(expected["train/loss_value"]) >= 10
+    assert len(expected["train/loss_value"]) == 5  # frames 600-1000, between the two saves

@@ -19,7 +19,7 @@ eval:
   episodes: 10
   max_steps: 10000
 checkpoint:
-  every_frames: 0  # a checkpoint resets the envs, cutting episodes
+  every_frames: 100000  # saving leaves training unchanged; resume=<run dir> continues a run
 
 algo:
   network: minatar_cnn

@@ -11,7 +11,7 @@ defaults:
 
 total_frames: 50000
 checkpoint:
-  every_frames: 0  # a checkpoint resets the envs, cutting episodes: none in a parity run
+  every_frames: 10000  # saving leaves training unchanged; resume=<run dir> continues a run
 eval:
   every_frames: 5000
   episodes: 10

@@ -13,7 +13,7 @@ defaults:
 
 total_frames: 120000
 checkpoint:
-  every_frames: 0  # a checkpoint resets the envs, cutting episodes: none in a parity run
+  every_frames: 20000  # saving leaves training unchanged; resume=<run dir> continues a run
 eval:
   every_frames: 8000
   episodes: 10

@@ -104,9 +104,10 @@ def sync_policy_weights(collector, policy: torch.nn.Module) -> None:
 
 
 def reset_envs(collector, seed: int, numbering: ArrivalOrderTrajIds | None = None) -> None:
-    """Reseeds and resets the collector's envs: how a run starts, and what every checkpoint does, so that a
-    resumed run goes on exactly as an uninterrupted one (gym envs' internal state is not checkpointed). Every
-    trajectory is cut there, so the ``numbering`` of the collector's ids forgets the open ones.
+    """Reseeds and resets the collector's envs: how a run starts and resumes (gym envs' internal state is not
+    checkpointed), and, with ``checkpoint.reset_envs``, what every save does, so that a resumed run goes on
+    exactly as an uninterrupted one. Every trajectory is cut there, so the ``numbering`` of the collector's ids
+    forgets the open ones.
 
     TorchRL's RayCollector has neither: its remote envs keep running (Ray runs are not reproducible anyway).
     The bounds stay valid: episodes closed early at a checkpoint only lose their bound, and a later

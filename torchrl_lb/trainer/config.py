@@ -213,13 +213,17 @@ class BufferConfig:
 
 @dataclass
 class CheckpointConfig:
-    """TorchRL checkpoints (``torchrl.checkpoint``) under ``<run dir>/checkpoints/frames-<n>/``. Every checkpoint
-    also reseeds and resets the envs (cutting their episodes), so that a resumed run continues exactly like an
-    uninterrupted one. Only resume checkpoints you trust: a checkpoint is read by ``torch.load`` and TorchRL's
-    loaders, and its digests catch damage, not tampering (:mod:`torchrl_lb.trainer.checkpoint`)."""
+    """TorchRL checkpoints (``torchrl.checkpoint``) under ``<run dir>/checkpoints/frames-<n>/``. Saving changes
+    nothing in training: the envs and their unfinished episodes go on. A resumed run cannot continue those
+    episodes (gym envs' internal state is not checkpointed), so it closes them as truncated and starts new ones,
+    reseeded from the checkpoint's frame count. With ``reset_envs``, every save does the same, so a run killed
+    and resumed logs exactly what it logs uninterrupted, at the cost of an episode cut per save. Only resume
+    checkpoints you trust: a checkpoint is read by ``torch.load`` and TorchRL's loaders, and its digests catch
+    damage, not tampering (:mod:`torchrl_lb.trainer.checkpoint`)."""
 
     every_frames: int = 10_000  # 0 disables checkpoints
     keep: int = 2  # how many of the latest are kept; may change on resume
+    reset_envs: bool = False  # every save also starts new episodes, as a resume does (exact resumes, cut episodes)
 
 
 @dataclass

@@ -78,7 +78,8 @@ class Method:
         rb.extend(data.reshape(-1))
 
     def before_reset(self, rb: TensorDictReplayBuffer) -> None:
-        """What the buffer does before the collector's envs are reset (every checkpoint)."""
+        """What the buffer does when the collector's envs start new episodes: on a resume, and at every save with
+        ``checkpoint.reset_envs``."""
         end_episodes(rb)
 
 
