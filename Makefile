@@ -5,7 +5,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: main test bench docs lint
+.PHONY: main test bench docs lint fixtures
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -21,8 +21,15 @@ main: $(STAMP)
 		experiment=cartpole_dqn method=none,lb_dr seed=0,1 hydra.sweep.dir=$(MAIN_SWEEP)
 	$(PY) -m torchrl_lb.report $(MAIN_SWEEP) --threshold 475  # env.reward_threshold of cartpole
 
+# The tests, spread over the machine's cores (pytest-xdist); `make test TEST_WORKERS=0` runs them in one process.
+TEST_WORKERS ?= auto
 test: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS)
+
+# Re-records the same-logs fixtures (tests/data/fixed_seed_logs.json, composed_configs.json) after a change that
+# alters a fixed-seed run or a bundle on purpose; review their diff with the change.
+fixtures: $(STAMP)
+	$(PY) benchmarks/record_runs.py
 
 # The linter (ruff, configured in pyproject.toml).
 lint: $(STAMP)

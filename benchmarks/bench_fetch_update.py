@@ -18,7 +18,7 @@ from trainer_configs import config  # noqa: E402
 
 from torchrl_lb.trainer.algorithms import ActionPenalty, build_algorithm  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_storage, method_of  # noqa: E402
+from torchrl_lb.trainer.methods import make_storage, make_method  # noqa: E402
 
 UPDATES = 40
 
@@ -30,7 +30,7 @@ def make_case(hidden: str, reuse: bool):
                  f"algo.hidden=[{hidden}]")
     make = env_factory(cfg.env)
     algo = build_algorithm(cfg.algo, make())
-    method = method_of(cfg)
+    method = make_method(cfg)
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}

@@ -26,7 +26,7 @@ from trainer_configs import config  # noqa: E402
 
 from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_storage, method_of  # noqa: E402
+from torchrl_lb.trainer.methods import make_storage, make_method  # noqa: E402
 
 UPDATES = 40
 OVERRIDES = ("experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd", "collector=single")
@@ -51,7 +51,7 @@ def make_case(name: str):
     algo = build_algorithm(cfg.algo, env)
     if name == "no_vmap":
         algo = without_vmap(algo, cfg, env)
-    method = method_of(cfg)
+    method = make_method(cfg)
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}

@@ -24,7 +24,7 @@ from trainer_configs import config  # noqa: E402
 from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
 from torchrl_lb.trainer.builders import make_collector  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_storage, method_of  # noqa: E402
+from torchrl_lb.trainer.methods import make_storage, make_method  # noqa: E402
 from torchrl_lb.trainer.update import gradient_step, maybe_compile  # noqa: E402
 
 
@@ -43,7 +43,7 @@ def breakdown(overrides: list[str], *, compiled: bool, batches: int, repeats: in
     torch.set_num_threads(1)
     cfg = config(*overrides, f"compile.enabled={str(compiled).lower()}")
     torch.manual_seed(cfg.seed)
-    method = method_of(cfg)
+    method = make_method(cfg)
     spec_env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()

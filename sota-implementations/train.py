@@ -41,7 +41,7 @@ from torchrl_lb.trainer.checkpoint import (
 from torchrl_lb.trainer.registry import register_configs
 from torchrl_lb.trainer.envs import env_factory
 from torchrl_lb.trainer.evaluation import eval_policy, evaluate
-from torchrl_lb.trainer.methods import make_storage, method_of
+from torchrl_lb.trainer.methods import make_storage, make_method
 from torchrl_lb.trainer.progress import make_progress
 from torchrl_lb.provenance import record_start, record_stop
 from torchrl_lb.trainer.schedules import linear_lr, set_lr
@@ -68,7 +68,7 @@ def main(cfg: DictConfig) -> dict[str, float]:
 
     # The algorithm (networks, TorchRL loss, exploration), then the method: its buffer and what it changes in
     # the loss (for lb_dr: the bound stored at write time, and the bounded TD target).
-    method = method_of(cfg)
+    method = make_method(cfg)
     spec_env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()

@@ -11,7 +11,7 @@ from trainer_configs import config
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.config import CompileConfig
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.methods import make_storage, method_of
+from torchrl_lb.trainer.methods import make_storage, make_method
 from torchrl_lb.trainer.update import gradient_step, maybe_compile
 
 UPDATES = 1000
@@ -32,7 +32,7 @@ def _trainer_parts(seed: int = 0):
     make = env_factory(cfg.env)
     torch.manual_seed(seed)
     algo = build_algorithm(cfg.algo, make())
-    method = method_of(cfg)
+    method = make_method(cfg)
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
                               cfg.algo.gamma, cfg.env)
     extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}

@@ -396,33 +396,44 @@ def filled(iterations: int = 6, **kwargs) -> tuple[HindsightReplayBuffer, GoalTa
     return rb, sim
 
 
-def test_torchrl_sample_still_reads_then_collates_then_transforms_under_its_locks():
-    """What the relabelling relies on in TorchRL's TensorDictReplayBuffer._sample (checked on its source, so that
-    a TorchRL change is caught here): the sample unit expands the indices inside the locked block, before the
-    storage is read there; after the block, collate_fn runs before the transforms; the output is pinned."""
-    import ast
-    import importlib
-    import inspect
+def test_torchrl_sample_draws_reads_relabels_collates_then_transforms():
+    """The order the relabelling relies on in TorchRL's TensorDictReplayBuffer sampling, checked by behaviour so
+    that a TorchRL change is caught here: the sampler draws the indices, the storage is read, the rows are
+    relabelled before ``collate_fn`` runs, and the buffer's transforms see the collated, relabelled rows. (That no
+    write comes between the draw and the read is the prefetching test's.)"""
+    from torchrl.data.replay_buffers import RandomSampler
+    from torchrl.envs import Transform
 
-    from torchrl.data import TensorDictReplayBuffer
+    events = []
 
-    module = importlib.import_module("torchrl.data.replay_buffers.replay_buffers.tensordict")
-    assert HindsightReplayBuffer.__mro__[1] is TensorDictReplayBuffer is module.TensorDictReplayBuffer
-    tree = ast.parse(inspect.getsource(module))
-    cls = next(n for n in ast.walk(tree) if isinstance(n, ast.ClassDef) and n.name == "TensorDictReplayBuffer")
-    sample = next(n for n in cls.body if isinstance(n, ast.FunctionDef) and n.name == "_sample")
-    assert [ast.unparse(d) for d in sample.decorator_list] == ["pin_memory_output"]
+    class RecordingStorage(LazyTensorStorage):
+        def get(self, index):
+            events.append("storage.get")
+            return super().get(index)
 
-    def calls(node) -> list[str]:
-        return [ast.unparse(c.func) for c in ast.walk(node) if isinstance(c, ast.Call)]
+    class RecordingSampler(RandomSampler):
+        def sample(self, storage, batch_size):
+            events.append("sampler.sample")
+            return super().sample(storage, batch_size)
 
-    (locked,) = [n for n in sample.body if isinstance(n, ast.With)]
-    assert "self._replay_lock" in ast.unparse(locked.items[0]) and "self._write_lock" in ast.unparse(locked.items[1])
-    inside = [c for stmt in locked.body for c in calls(stmt)]
-    assert inside.index("self._sampler.sample") < inside.index("self._sample_unit.expand") < inside.index(
-        "self._storage.get")
-    after = [c for stmt in sample.body[sample.body.index(locked) + 1:] for c in calls(stmt)]
-    assert after.index("self._collate_fn") < after.index("self._transform")
+    def collate(data):
+        events.append(("collate", data.get(OFFSET_KEY, None) is not None))
+        return data.set("collated", torch.ones(data.shape, dtype=torch.bool))
+
+    class RecordingTransform(Transform):
+        def forward(self, tensordict):
+            events.append(("transform", "collated" in tensordict.keys(), tensordict.get(OFFSET_KEY, None) is not None))
+            return tensordict
+
+    torch.manual_seed(16)
+    rb, sim = filled(storage=RecordingStorage, sampler=RecordingSampler(), collate_fn=collate)
+    rb.append_transform(RecordingTransform())
+    events.clear()
+    sample = rb.sample()
+    assert check_relabelled(sample, sim, rb, tight=False, goal_bound=True) == 48
+    first = {event if isinstance(event, str) else event[0]: i for i, event in reversed(list(enumerate(events)))}
+    assert first["sampler.sample"] < first["storage.get"] < first["collate"] < first["transform"], events
+    assert ("collate", True) in events and ("transform", True, True) in events, events  # relabelled rows, collated
 
 
 def test_collate_fn_runs_on_the_relabelled_rows_and_on_plain_reads():

@@ -1,5 +1,7 @@
 """Every algorithm x method runs end to end on a classic task for a few hundred frames, and logs; every method
 installs what it is (its estimator, its buffer, its loss terms)."""
+import math
+
 import pytest
 import torch
 from torchrl.collectors import Collector
@@ -14,7 +16,7 @@ from torchrl_lb.objectives.retrace import RetraceEstimator
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.methods import method_of
+from torchrl_lb.trainer.methods import make_method
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY
 
 
@@ -55,8 +57,11 @@ def test_related_method_smoke_run(algo, method, tmp_path):
     env = "pendulum" if ENV_OF[algo] == "mountaincar_continuous" else ENV_OF[algo]
     metrics = train(config(f"algo={algo}", f"env={env}", f"method={method}", *SMOKE), run_dir=tmp_path)
     assert metrics["frames"] == 400 and "eval/return" in metrics
-    for key in (DIAGNOSTICS.get(method), EXTRA_LOSS.get(method)):
-        assert key is None or key in metrics, key
+    losses = {key: value for key, value in metrics.items() if key.startswith("train/loss")}
+    assert losses and all(math.isfinite(value) for value in losses.values()), losses  # it trained
+    # what the method logs of its own (nstep and td_lambda log nothing more: they change the target only)
+    own = [key for key in (DIAGNOSTICS.get(method), EXTRA_LOSS.get(method)) if key is not None]
+    assert all(key in metrics and math.isfinite(metrics[key]) for key in own), own
 
 
 def test_multi_process_collector_feeds_the_lower_bounded_buffer(tmp_path):
@@ -65,10 +70,16 @@ def test_multi_process_collector_feeds_the_lower_bounded_buffer(tmp_path):
     assert metrics["frames"] == 400 and "lower_bound/frac_bounded" in metrics
 
 
-@pytest.mark.parametrize("algo", ["dqn", "sac"])
-def test_epsilon_evaluation_policy(algo, tmp_path):
-    cfg = config(f"algo={algo}", f"env={ENV_OF[algo]}", "eval.policy=epsilon", "eval.epsilon=0.5", *SMOKE)
-    assert "eval/return" in train(cfg, run_dir=tmp_path)
+@pytest.mark.parametrize("algo,env", [("dqn", "cartpole"), ("sac", ENV_OF["sac"])])  # (not MountainCar's -50s)
+def test_the_trainer_evaluates_with_the_epsilon_policy(algo, env, tmp_path):
+    """``eval.policy=epsilon`` reaches the trainer's evaluation: with epsilon 0 it logs the deterministic policy's
+    return, with epsilon 1 (every action random) another. (SMOKE evaluates once, after the last update.)"""
+    returns = {}
+    for name, overrides in {"deterministic": [], "eps0": ["eval.policy=epsilon", "eval.epsilon=0"],
+                            "eps1": ["eval.policy=epsilon", "eval.epsilon=1"]}.items():
+        cfg = config(f"algo={algo}", f"env={env}", *SMOKE, "eval.episodes=2", *overrides)
+        returns[name] = train(cfg, run_dir=tmp_path / name)["eval/return"]
+    assert returns["eps0"] == returns["deterministic"] != returns["eps1"], returns
 
 
 @pytest.mark.parametrize("algo", ["dqn", "discrete_sac", "sac"])
@@ -210,7 +221,7 @@ def test_each_method_installs_what_it_is(method):
     make = env_factory(cfg.env)
     algo = build_algorithm(cfg.algo, make())
     rb = replay_buffer(cfg)
-    installed = method_of(cfg)
+    installed = make_method(cfg)
     extra = installed.install(algo, rb, cfg.algo.gamma, cfg.env)
     estimator, buffer, return_bound, extra_losses = INSTALLED[method]
     assert type(algo.loss.value_estimator) is estimator

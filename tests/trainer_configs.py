@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, open_dict
 
 from torchrl_lb.trainer.registry import register_configs
-from torchrl_lb.trainer.methods import make_storage, method_of
+from torchrl_lb.trainer.methods import make_storage, make_method
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG_DIR = str(ROOT / "configs")
@@ -57,13 +57,13 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> dict[str, float
 
 def replay_buffer(cfg: DictConfig):
     """The buffer of ``cfg``'s method, as the entry point builds it."""
-    return method_of(cfg).replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
+    return make_method(cfg).replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
                                         cfg.algo.gamma, cfg.env)
 
 
 def install_method(cfg: DictConfig, algo, rb):
     """Installs ``cfg``'s method into ``algo``'s loss, as the entry point does; returns its extra loss terms."""
-    return method_of(cfg).install(algo, rb, cfg.algo.gamma, cfg.env)
+    return make_method(cfg).install(algo, rb, cfg.algo.gamma, cfg.env)
 
 
 def parse_series(text: str) -> list[tuple[int, float]]:

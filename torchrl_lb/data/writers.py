@@ -13,7 +13,7 @@ import math
 import threading
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -38,8 +38,32 @@ from torchrl_lb.transforms.discounting import (
 )
 from torchrl_lb.transforms.multi_step import empty_windows, held_back
 
-if TYPE_CHECKING:
-    from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
+
+
+class ReturnToGoSettings(Protocol):
+    """What the writer reads of the :class:`~torchrl_lb.DiscountedReturnToGo` that attached it: its settings and
+    the hooks through which it learns of rows that other write-time transforms hold back or lose. (A protocol,
+    so that the writer does not import the transform, which imports the writer.)"""
+
+    gamma: float
+    reward_floor: float | None
+    floor_value: float
+    bound_key: Any
+    read_reward_key: Any
+    done_key: Any
+    terminated_key: Any
+    truncated_key: Any
+    init_key: Any
+    traj_key: Any
+
+    @property
+    def upstream_holds_rows(self) -> bool: ...
+
+    def made_with(self) -> dict[str, Any]: ...
+
+    def arrived(self) -> None: ...
+
+    def take_lost_rows(self) -> bool: ...
 
 __all__ = ["ReturnToGoWriter", "TensorDictReturnToGoWriter"]
 
@@ -52,8 +76,8 @@ _MASK_KEY = ("collector", "mask")
 class ReturnToGoWriter(RoundRobinWriter):
     """A :class:`~torchrl.data.RoundRobinWriter` that stores the discounted return-to-go lower bound.
 
-    Made by :meth:`DiscountedReturnToGo.attach <torchrl_lb.DiscountedReturnToGo.attach>`, which gives it its
-    settings (``spec``). Each ``extend``/``add``:
+    Made by :meth:`DiscountedReturnToGo.attach <torchrl_lb.DiscountedReturnToGo.attach>`, which passes itself
+    (``transform``: the settings, :class:`ReturnToGoSettings`). Each ``extend``/``add``:
 
     1. reads the rows as they are about to be stored and resolves, in one compiled pass, every episode that
        ends in them (:func:`~torchrl_lb.transforms.discounting.resolve_batch`);
@@ -79,9 +103,9 @@ class ReturnToGoWriter(RoundRobinWriter):
     #: ``reward_floor``, warn (once) that the bound does nothing there.
     unbounded_warning_after: int = 10_000
 
-    def __init__(self, spec: DiscountedReturnToGo, *, compilable: bool = False) -> None:
+    def __init__(self, transform: ReturnToGoSettings, *, compilable: bool = False) -> None:
         super().__init__(compilable=compilable, track_generations=True)
-        self.spec = spec
+        self.transform = transform
         self._lock = threading.Lock()
         self._column_ready = False  # the storage is known to hold the bound column
         self._layout: tuple[torch.Size, torch.Size, torch.dtype] | None = None  # row, reward shape, bound dtype
@@ -105,7 +129,7 @@ class ReturnToGoWriter(RoundRobinWriter):
 
     def _bookkeeping_state(self) -> dict[str, Any]:
         return {
-            "made_with": self.spec.made_with(),
+            "made_with": self.transform.made_with(),
             "refuted": self._refuted or "",
             "pending_keys": torch.from_numpy(self._pending_keys.copy()),
             "pending_rewards": torch.from_numpy(self._pending_rewards.copy()),
@@ -126,7 +150,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         if state is None:
             self._clear_columns()
             return
-        made_with, expected = state.get("made_with"), self.spec.made_with()
+        made_with, expected = state.get("made_with"), self.transform.made_with()
         if made_with != expected:
             self._clear_columns()
             if made_with is None:
@@ -157,7 +181,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         layout = state.get("layout") or []
         if layout:  # what end_episodes needs before the next write
             self._layout = (torch.Size(layout[0]), torch.Size(layout[1]), getattr(torch, layout[2]))
-        if self.spec.upstream_holds_rows:
+        if self.transform.upstream_holds_rows:
             # The rows a MultiStepTransform held back when the state was saved are not in it: the unfinished
             # episodes would go on across them. They are closed without a bound.
             return
@@ -269,8 +293,8 @@ class ReturnToGoWriter(RoundRobinWriter):
         """
         if self._refuted is not None:
             raise ValueError(self._refuted)
-        self.spec.arrived()
-        if self.spec.take_lost_rows():  # a batch failed in another write-time transform: its rows are gone
+        self.transform.arrived()
+        if self.transform.take_lost_rows():  # a batch failed in another write-time transform: its rows are gone
             self._reset_bookkeeping()
         num_rows, row_size = data.batch_size.numel(), row_shape.numel()  # TensorDict.numel() is max(1, n)
         if num_rows == 0:
@@ -278,9 +302,9 @@ class ReturnToGoWriter(RoundRobinWriter):
         group = None
         try:
             group, grouping, real = self._groups(data)
-            reward_entry, reward, done, terminated, truncated, starts = _read_steps(self.spec, data, num_rows)
+            reward_entry, reward, done, terminated, truncated, starts = _read_steps(self.transform, data, num_rows)
             if grouping == "trajectory" and len(row_shape):
-                _check_rows(group, row_shape[-1], real, self.spec.traj_key)
+                _check_rows(group, row_shape[-1], real, self.transform.traj_key)
             merged = np.argsort(group, kind="stable")
             if real is not None:
                 merged = merged[real[merged]]
@@ -292,13 +316,13 @@ class ReturnToGoWriter(RoundRobinWriter):
             self._refuse(status, group)
         (terminated_any, bound, ended_keys, ended_bounds, pending_keys, pending_rewards, num_unbounded) = resolved
         # Everything is validated; from here on the batch is accepted.
-        spec, first = self.spec, self._next_sequence
+        settings, first = self.transform, self._next_sequence
         feature_shape = reward_entry.shape[data.ndim:]
         dtype = torch.float64 if reward_entry.dtype == torch.float64 else torch.float32
         if dtype == torch.float32:
             bound = narrow_down(bound)  # rounded toward -inf: narrowing never raises a bound
         device = reward_entry.device
-        data.set(spec.bound_key, torch.from_numpy(bound).to(device).view(reward_entry.shape))
+        data.set(settings.bound_key, torch.from_numpy(bound).to(device).view(reward_entry.shape))
         data.set(WRITE_SEQUENCE_KEY, torch.arange(first, first + num_rows, device=device).view(data.batch_size))
         fresh = not self._storage.initialized
         self._prepare_columns(row_shape, feature_shape, dtype)
@@ -331,17 +355,17 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _resolve(self, group, merged, reward, done, terminated, truncated, starts) -> tuple[int, list]:
         """:func:`~torchrl_lb.transforms.discounting.resolve_batch` on this writer's pending rows: its status,
         and the rest of what it returns."""
-        spec = self.spec
+        settings = self.transform
         (status, *resolved) = resolve_batch(
             self._pending_keys, self._pending_rewards, group, merged, self._next_sequence, reward, done,
-            terminated, truncated, starts, spec.gamma, spec.floor_value,
-            math.nan if spec.reward_floor is None else spec.reward_floor,
+            terminated, truncated, starts, settings.gamma, settings.floor_value,
+            math.nan if settings.reward_floor is None else settings.reward_floor,
         )
         return status, resolved
 
     def _refuse(self, status: int, group: np.ndarray) -> None:
         """Raises for a batch ``resolve_batch`` refused, after dropping what it makes untrustworthy."""
-        spec = self.spec
+        settings = self.transform
         if status == BATCH_NON_FINITE_REWARD:
             self._drop_groups(np.unique(group))
             raise ValueError(
@@ -350,11 +374,11 @@ class ReturnToGoWriter(RoundRobinWriter):
             )
         if status == BATCH_FLOOR_ABOVE_TERMINATION:
             reason = (
-                f"reward_floor={spec.reward_floor} > 0, but an episode terminated. After a termination every reward "
+                f"reward_floor={settings.reward_floor} > 0, but an episode terminated. After a termination every reward "
                 "is 0, below the floor, so the floor over-estimates the value of truncated episodes"
             )
         else:
-            reason = f"a reward in the batch is below reward_floor={spec.reward_floor}, so the floor is no floor"
+            reason = f"a reward in the batch is below reward_floor={settings.reward_floor}, so the floor is no floor"
         self._refuted = (
             f"DiscountedReturnToGo: {reason}. Every bound made with it was set to -inf and nothing is pending; this "
             "transform refuses every later batch. Attach a new DiscountedReturnToGo with a true floor (<= every "
@@ -368,9 +392,9 @@ class ReturnToGoWriter(RoundRobinWriter):
         """Closes every unfinished episode as truncated (e.g. before the collector's envs are reset): their
         transitions keep ``-inf``, or get the ``reward_floor`` bound, and nothing is left pending."""
         with self._lock:
-            spec = self.spec
-            if spec.reward_floor is not None and self.num_pending and self._layout is not None:
-                returns = truncated_returns(self._pending_keys, self._pending_rewards, spec.gamma, spec.floor_value)
+            settings = self.transform
+            if settings.reward_floor is not None and self.num_pending and self._layout is not None:
+                returns = truncated_returns(self._pending_keys, self._pending_rewards, settings.gamma, settings.floor_value)
                 self._fill(self._pending_keys, returns, *self._layout)
             self._reset_bookkeeping()
 
@@ -379,13 +403,13 @@ class ReturnToGoWriter(RoundRobinWriter):
         """One id per row (the trajectory id, or the env's position when there is none), which of the two, and
         which rows belong to an episode (``None``: all; TorchRL's ``split_trajs`` padding, flagged by
         ``("collector", "mask")``, belongs to none)."""
-        spec, shape = self.spec, data.batch_size
-        traj = None if spec.traj_key is None else data.get(spec.traj_key, None)
+        settings, shape = self.transform, data.batch_size
+        traj = None if settings.traj_key is None else data.get(settings.traj_key, None)
         grouping = "trajectory" if traj is not None else "position"
         if self._grouping is not None and grouping != self._grouping and self.num_pending:
             raise ValueError(
                 f"DiscountedReturnToGo had unfinished episodes followed by {self._grouping}, and this batch "
-                f"{'has' if traj is not None else 'lacks'} trajectory ids ({spec.traj_key}): the two kinds of ids "
+                f"{'has' if traj is not None else 'lacks'} trajectory ids ({settings.traj_key}): the two kinds of ids "
                 "cannot be matched, so it was refused. Write every batch with trajectory ids, or none."
             )
         mask = data.get(_MASK_KEY, None)
@@ -396,7 +420,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         if traj is not None:
             if traj.numel() != shape.numel():
                 raise ValueError(
-                    f"DiscountedReturnToGo expects one trajectory id per transition under {spec.traj_key}, got "
+                    f"DiscountedReturnToGo expects one trajectory id per transition under {settings.traj_key}, got "
                     f"shape {tuple(traj.shape)} for a batch of shape {tuple(shape)}."
                 )
             group = _host(traj, np.int64)
@@ -407,7 +431,7 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _positions(self, data: TensorDictBase, shape: torch.Size) -> np.ndarray:
         """Each row's env when the data has no trajectory ids: from :class:`~torchrl_lb.transforms.FlattenBatch`
         if it flattened the batch, else from the ``[num_envs, T]`` layout."""
-        spec = self.spec
+        settings = self.transform
         env = data.get(FLAT_ENV_KEY, None)
         if env is not None:
             group = _host(env, np.int64)
@@ -416,7 +440,7 @@ class ReturnToGoWriter(RoundRobinWriter):
             if len(shape) > 2:
                 raise ValueError(
                     f"DiscountedReturnToGo follows episodes by position when the data has no trajectory ids "
-                    f"({spec.traj_key}), which needs [T] or [num_envs, T] batches; got {tuple(shape)}, whose "
+                    f"({settings.traj_key}), which needs [T] or [num_envs, T] batches; got {tuple(shape)}, whose "
                     "layout it cannot tell. Add trajectory ids (TorchRL collectors write them), or reshape."
                 )
             steps = shape[-1] if len(shape) else 1
@@ -425,13 +449,13 @@ class ReturnToGoWriter(RoundRobinWriter):
         if not self._warned_positions:
             self._warned_positions = True
             warnings.warn(
-                f"DiscountedReturnToGo: no trajectory ids ({spec.traj_key}) in the data; following episodes by "
+                f"DiscountedReturnToGo: no trajectory ids ({settings.traj_key}) in the data; following episodes by "
                 "position: env i must be row i of every [num_envs, T] batch, and a flat batch is one env.",
                 stacklevel=7,
             )
         if self._num_envs is not None and num_envs != self._num_envs and self.num_pending:
             raise ValueError(
-                f"DiscountedReturnToGo follows episodes by position (no {spec.traj_key} in the data) and had "
+                f"DiscountedReturnToGo follows episodes by position (no {settings.traj_key} in the data) and had "
                 f"{self._num_envs} envs with unfinished episodes, but this batch has {num_envs}. Keep the same "
                 "[num_envs, T] layout, or add trajectory ids."
             )
@@ -449,17 +473,17 @@ class ReturnToGoWriter(RoundRobinWriter):
         if self._column_ready or not storage.initialized:
             return
         present = set(storage.get(slice(0, 1)).keys(True, True))
-        if self.spec.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
+        if self.transform.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
             rows = (storage.max_size, *row_shape)
             storage.set(torch.arange(storage.max_size), TensorDict({
-                self.spec.bound_key: torch.full((*rows, *feature_shape), -math.inf, dtype=dtype),
+                self.transform.bound_key: torch.full((*rows, *feature_shape), -math.inf, dtype=dtype),
                 WRITE_SEQUENCE_KEY: torch.full(rows, -1, dtype=torch.long),
             }, batch_size=rows, device=_device(storage)), set_cursor=False)
             present = set(storage.get(slice(0, 1)).keys(True, True))
-            if self.spec.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
+            if self.transform.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
                 raise RuntimeError(
                     f"DiscountedReturnToGo: this {type(storage).__name__} was filled without the bound column "
-                    f"{self.spec.bound_key!r} (e.g. restored from a checkpoint made before the bound was added) and "
+                    f"{self.transform.bound_key!r} (e.g. restored from a checkpoint made before the bound was added) and "
                     "cannot add one (memory-mapped files are fixed once written). Start from an empty buffer, or "
                     "copy the rows into a new one."
                 )
@@ -473,7 +497,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         if storage is None or not storage.initialized:
             return
         template = storage.get(slice(0, 1))
-        columns = {key: value for key, value in ((self.spec.bound_key, -math.inf), (WRITE_SEQUENCE_KEY, -1))
+        columns = {key: value for key, value in ((self.transform.bound_key, -math.inf), (WRITE_SEQUENCE_KEY, -1))
                    if key in template.keys(True, True)}
         if not columns:
             return
@@ -499,7 +523,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         values = bounds if dtype == torch.float64 else narrow_down(bounds)
         # Views of the stored columns (TorchRL's own ReplayBuffer.set_at_ writes through the same views).
         stored = self._storage.get(slice(None))
-        column, sequence = stored.get(self.spec.bound_key), stored.get(WRITE_SEQUENCE_KEY)
+        column, sequence = stored.get(self.transform.bound_key), stored.get(WRITE_SEQUENCE_KEY)
         if column.device.type == "cpu" and column.is_contiguous() and sequence.is_contiguous():
             write_live(column.view(-1).numpy(), sequence.view(-1).numpy(), keys, values, generations)
             return
@@ -511,7 +535,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         if len(row_shape):
             index = (index, *(torch.from_numpy(i) for i in np.unravel_index(within, tuple(row_shape))))
         patch = torch.from_numpy(values[live.numpy()]).view(len(slots), *feature_shape)
-        self._storage.set(index, TensorDict({self.spec.bound_key: patch}, batch_size=[len(slots)]),
+        self._storage.set(index, TensorDict({self.transform.bound_key: patch}, batch_size=[len(slots)]),
                           set_cursor=False)
 
     def _drop_groups(self, groups: np.ndarray | None) -> None:
@@ -540,7 +564,7 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _count_unbounded(self, num_unbounded: int, terminated: bool) -> None:
         self._num_unbounded += num_unbounded
         self._seen_termination |= terminated
-        if (not self._warned_unbounded and not self._seen_termination and self.spec.reward_floor is None
+        if (not self._warned_unbounded and not self._seen_termination and self.transform.reward_floor is None
                 and self._num_unbounded >= self.unbounded_warning_after):
             self._warned_unbounded = True
             warnings.warn(
@@ -580,21 +604,21 @@ def _check_rows(group: np.ndarray, steps: int, real: np.ndarray | None, traj_key
         )
 
 
-def _read_steps(spec: DiscountedReturnToGo, data: TensorDictBase, num_rows: int) -> tuple:
+def _read_steps(settings: ReturnToGoSettings, data: TensorDictBase, num_rows: int) -> tuple:
     """The reward entry and flat host views of the reward, done, terminated, truncated and episode-start
     entries (the last three empty when absent), each checked to hold one value per row."""
-    reward_entry = data.get(spec.read_reward_key, None)
+    reward_entry = data.get(settings.read_reward_key, None)
     if reward_entry is None:
         raise KeyError(
-            f"DiscountedReturnToGo: reward key {spec.read_reward_key} not found in the batch "
+            f"DiscountedReturnToGo: reward key {settings.read_reward_key} not found in the batch "
             f"(keys: {sorted(map(str, data.keys(True, True)))})."
         )
-    done = data.get(spec.done_key, None)
+    done = data.get(settings.done_key, None)
     if done is None:
-        raise KeyError(f"DiscountedReturnToGo: done key {spec.done_key} not found in the batch.")
-    terminated = data.get(spec.terminated_key, None)
-    truncated = data.get(spec.truncated_key, None) if terminated is None else None
-    starts = None if spec.init_key is None else data.get(spec.init_key, None)
+        raise KeyError(f"DiscountedReturnToGo: done key {settings.done_key} not found in the batch.")
+    terminated = data.get(settings.terminated_key, None)
+    truncated = data.get(settings.truncated_key, None) if terminated is None else None
+    starts = None if settings.init_key is None else data.get(settings.init_key, None)
     flat = []
     for name, value in (("reward", reward_entry), ("done", done), ("terminated", terminated),
                         ("truncated", truncated), ("init", starts)):

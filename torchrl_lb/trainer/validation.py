@@ -21,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, TrainConfig
 from torchrl_lb.trainer.determinism import env_stochasticity
-from torchrl_lb.trainer.methods import METHODS, method_of
+from torchrl_lb.trainer.methods import METHODS, make_method
 
 __all__ = ["Range", "RANGES", "check_config", "check_keys", "unknown_keys", "check_outputs", "env_stochasticity"]
 
@@ -182,7 +182,7 @@ def check_config(cfg: DictConfig) -> None:
     env."""
     check_keys(cfg)
     _check_ranges(cfg)
-    method_of(cfg).check(cfg)
+    make_method(cfg).check(cfg)
     _check_combinations(cfg)
 
 

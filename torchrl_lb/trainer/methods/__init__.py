@@ -5,7 +5,9 @@ The paper's methods bound the target (``lb_dr``, ``lb_gd``, ``lb_dr_gd``, next t
 ``her``); the related methods of its Appendix A.5 and Section 4.2 are baselines built from TorchRL's pieces
 where they exist (``nstep``, ``nstep_lb_dr``, ``td_lambda``, ``retrace``, ``opt_tight``, ``q_lb``).
 """
-from torchrl_lb.trainer.methods.base import ExtraLoss, Method, end_episodes, make_storage, method_of
+from omegaconf import DictConfig, OmegaConf
+
+from torchrl_lb.trainer.methods.base import ExtraLoss, Method, end_episodes, make_storage
 from torchrl_lb.trainer.methods.bounds import (
     GoalAndReturnBound,
     GoalBound,
@@ -24,7 +26,7 @@ from torchrl_lb.trainer.methods.related import (
     sequence_sampler,
 )
 
-__all__ = ["Method", "METHODS", "ExtraLoss", "method_of", "make_storage", "end_episodes", "sequence_sampler",
+__all__ = ["Method", "METHODS", "ExtraLoss", "make_method", "make_storage", "end_episodes", "sequence_sampler",
            "TRAJ_KEY", "STEP_COUNT_KEY"]
 
 #: name -> the method's class (its fields are its config, registered as ``method/<name>``)
@@ -34,3 +36,14 @@ METHODS: dict[str, type[Method]] = {
         OptimalityTightening, ValueLowerBound,
     )
 }
+
+
+def make_method(cfg: DictConfig) -> Method:
+    """The method object of a composed config (``cfg.method``, an entry of the ``method`` group)."""
+    name = cfg.method.name
+    if name not in METHODS:
+        raise ValueError(f"Unknown method {name!r}; known: {sorted(METHODS)}.")
+    method = OmegaConf.to_object(cfg.method)
+    if not isinstance(method, METHODS[name]):  # composed without the schema: build it from the keys
+        method = METHODS[name](**method)
+    return method

@@ -2,7 +2,7 @@
 loss's target, adds loss terms, writes collected batches and closes episodes before an env reset.
 
 A method is a dataclass: its fields are its config (``method.alpha=0.5`` on the command line), registered in
-Hydra's ConfigStore under ``method/<name>``, and :func:`method_of` turns a composed config into the object.
+Hydra's ConfigStore under ``method/<name>``, and :func:`~torchrl_lb.trainer.methods.make_method` turns a composed config into the object.
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.data.replay_buffers import Storage
@@ -26,7 +26,7 @@ from torchrl_lb.trainer.determinism import env_stochasticity
 from torchrl_lb.transforms import ResettableMultiStep
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
 
-__all__ = ["Method", "ExtraLoss", "method_of", "make_storage", "end_episodes"]
+__all__ = ["Method", "ExtraLoss", "make_storage", "end_episodes"]
 
 #: An extra loss term of a batch (a scalar), added to the algorithm's losses.
 ExtraLoss = Callable[[TensorDictBase], torch.Tensor]
@@ -126,16 +126,3 @@ def make_storage(buffer: BufferConfig, size: int) -> Storage:
     if buffer.storage == "memmap":
         return LazyMemmapStorage(size, scratch_dir=buffer.scratch_dir)
     raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {buffer.storage!r}.")
-
-
-def method_of(cfg: DictConfig) -> Method:
-    """The method object of a composed config (``cfg.method``, an entry of the ``method`` group)."""
-    from torchrl_lb.trainer.methods import METHODS
-
-    name = cfg.method.name
-    if name not in METHODS:
-        raise ValueError(f"Unknown method {name!r}; known: {sorted(METHODS)}.")
-    method = OmegaConf.to_object(cfg.method)
-    if not isinstance(method, METHODS[name]):  # composed without the schema: build it from the keys
-        method = METHODS[name](**method)
-    return method
