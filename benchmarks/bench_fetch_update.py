@@ -33,7 +33,7 @@ def make_case(hidden: str, reuse: bool):
     method = make_method(cfg)
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
-    extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     penalty = extra["loss_action_l2"]
     extra["loss_action_l2"] = ActionPenalty(penalty.actor, penalty.weight, penalty.scale, reuse=reuse)
     fill_randomly(make, algo, method, rb)

@@ -37,7 +37,7 @@ def build(overrides: tuple[str, ...], method: str, frames: int):
     algo = build_algorithm(cfg.algo, make())
     method_ = make_method(cfg)
     rb = replay_buffer(cfg)
-    extra = {**algo.extra_losses, **method_.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    extra = {**algo.extra_losses, **method_.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=200, total_frames=frames)
     collector.set_seed(0)
     for data in collector:

@@ -54,7 +54,7 @@ def make_case(name: str):
     method = make_method(cfg)
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
-    extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     fill_randomly(make, algo, method, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     loss = torch.compile(algo.loss) if name == "compiled" else algo.loss

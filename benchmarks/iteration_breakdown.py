@@ -49,7 +49,7 @@ def breakdown(overrides: list[str], *, compiled: bool, batches: int, repeats: in
     spec_env.close()
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
-    extra_losses = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    extra_losses = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     frames_per_batch = cfg.algo.frames_per_batch
     # The policy acts from the first frame (no random warm-up), as it does for most of a run.

@@ -74,7 +74,7 @@ def main(cfg: DictConfig) -> dict[str, float]:
     spec_env.close()
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
-    extra_losses = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    extra_losses = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     optimizer = make_optimizer(cfg.algo, algo.loss.parameters())
 
     # Checkpoints: TorchRL's torchrl.checkpoint, every file digested; a resumed run loads the latest.

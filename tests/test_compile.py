@@ -35,7 +35,7 @@ def _trainer_parts(seed: int = 0):
     method = make_method(cfg)
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
                               cfg.algo.gamma, cfg.env)
-    extra = {**algo.extra_losses, **method.install(algo, rb, cfg.algo.gamma, cfg.env)}
+    extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=500, total_frames=2000)
     collector.set_seed(seed)
     for data in collector:

@@ -7,7 +7,8 @@ from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from trainer_configs import CONFIG_DIR, SMOKE, config, train
 
-from torchrl_lb.trainer.validation import RANGES, Range, check_config, check_outputs, env_stochasticity
+from torchrl_lb.trainer.ranges import Range, knob, range_of
+from torchrl_lb.trainer.validation import check_config, check_outputs, env_stochasticity, knob_ranges
 
 EXPERIMENTS = sorted(path.stem for path in (Path(CONFIG_DIR) / "experiment").glob("*.yaml"))
 ALGO_METHODS = [("dqn", "cartpole", method) for method in
@@ -45,13 +46,36 @@ def test_defaults_pass(algo, env, method):
     ("num_threads=0", "num_threads"),
     ("collector.num_envs=0", "collector.num_envs"),
     ("algo.lr=nan", "algo.lr"),
-    ("algo.loss_function=huber", "algo.loss_function must be"),
     ("algo.adam_beta1=1.0", r"algo.adam_beta1 must be in \[0, 1\)"),
     ("algo.policy_delay=0", "algo.policy_delay"),
 ])
 def test_out_of_range_knobs_are_refused(override, message):
     with pytest.raises(ValueError, match=message):
         check_config(config(override))
+
+
+@pytest.mark.parametrize("overrides,accepted", [
+    (["algo.loss_function=huber"], "l2, smooth_l1, l1"),
+    (["algo.optimizer=sgd"], "adam, rmsprop"),
+    (["algo.network=resnet"], "mlp, nature_cnn, minatar_cnn"),
+    (["env.kind=dm_control"], "gym, minatar, atari"),
+    (["buffer.storage=disk"], "tensor, memmap"),
+    (["eval.policy=greedy"], "deterministic, epsilon"),
+    (["algo=td3", "env=pendulum", "algo.noise=pink"], "gaussian, ou"),
+    (["algo=sac", "env=pendulum", "algo.exploration=pink"], "independent, gsde"),
+    (["collector.kind=threads"], "single, multi_sync, multi_async, ray"),
+    (["logger.kind=neptune"], "csv, tensorboard, wandb, mlflow"),
+])
+def test_closed_choices_are_refused_when_composing_naming_the_accepted_ones(overrides, accepted):
+    """Every closed set of values is an enum of the schema (torchrl_lb.trainer.choices): Hydra refuses another
+    value as it composes the config, before the trainer's checks run."""
+    with pytest.raises(ConfigCompositionException) as refused:
+        config(*overrides)
+    chain, error = [], refused.value
+    while error is not None:
+        chain.append(str(error))
+        error = error.__cause__ or error.__context__
+    assert any(f"expected one of [{accepted}]" in text for text in chain), chain
 
 
 @pytest.mark.parametrize("overrides,message", [
@@ -141,8 +165,6 @@ def test_algo_and_method_knobs_are_refused(overrides, message):
     (["total_frames=1000", "algo.init_random_frames=1000"], "no update would ever run"),
     (["total_frames=50", "algo.frames_per_batch=100", "algo.init_random_frames=0"], "nothing would be collected"),
     (["method=opt_tight", "algo.batch_size=8"], r"method.slice_len must be in \[1, algo.batch_size=8\]"),
-    (["buffer.storage=disk"], "buffer.storage"),
-    (["eval.policy=greedy"], "eval.policy"),
     (["algo=dqn", "algo.policy_delay=2"], "algo=dqn has no actor"),
 ])
 def test_impossible_combinations_are_refused(overrides, message):
@@ -217,5 +239,33 @@ def test_range_error_messages():
     assert Range().error(None) == "must be set"
     assert Range(integer=True).error(1.0) == "must be an integer"
     assert Range().error("1") == "must be a number"
-    assert all(key.split(".")[0] in {"seed", "total_frames", "num_threads", "checkpoint", "eval", "env",
-                                     "collector", "algo", "method"} for key in RANGES)
+
+
+def test_ranges_are_declared_with_their_fields_and_follow_the_algorithm_and_method():
+    ranges = knob_ranges(config("algo=redq", "env=pendulum", "method=td_lambda"))
+    assert str(ranges["algo.gamma"]) == "(0, 1]" and str(ranges["algo.num_qvalue_nets"]) == "[2, inf]"
+    assert str(ranges["method.lmbda"]) == "[0, 1]" and str(ranges["eval.epsilon"]) == "[0, 1]"
+    assert "algo.eps_end" not in ranges and "method.her_ratio" not in ranges  # DQN's and HER's knobs
+    assert "algo.eps_end" in knob_ranges(config("algo=dqn", "method=her", "env=fetch_reach"))
+    assert len(ranges) >= 40 and all(key.split(".")[0] in {
+        "seed", "total_frames", "num_threads", "checkpoint", "eval", "env", "collector", "algo", "method"}
+        for key in ranges)
+
+
+def test_a_redeclared_field_keeps_the_range_of_the_class_it_extends():
+    import dataclasses
+
+    from torchrl_lb.trainer import validation
+    from torchrl_lb.trainer.config import SACConfig
+
+    @dataclasses.dataclass
+    class Base:
+        tau: float = knob(0.05, Range(0.0, 1.0, low_open=True))
+
+    @dataclasses.dataclass
+    class Sub(Base):
+        tau: float = 0.005  # a new default, no range of its own
+
+    assert range_of(dataclasses.fields(Sub)[0]) is None
+    assert str(validation._knob_ranges(None, Sub, "algo.")["algo.tau"]) == "(0, 1]"
+    assert str(validation._knob_ranges(None, SACConfig, "algo.")["algo.tau"]) == "(0, 1]"

@@ -8,7 +8,6 @@ from trainer_configs import config
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.builders import make_collector
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.validation import check_config
 
 SIGMA, DT = 0.3, 0.01
 EPISODE = 20
@@ -50,6 +49,8 @@ def test_gaussian_noise_is_independent_each_step():
     assert torch.corrcoef(torch.stack([noise[1:][inside], noise[:-1][inside]]))[0, 1].abs() < 0.15
 
 
-def test_unknown_noise_is_refused():
-    with pytest.raises(ValueError, match="algo.noise must be 'gaussian' or 'ou'"):
-        check_config(config("env=mountaincar_continuous", "algo=td3", "algo.noise=pink"))
+def test_unknown_noise_is_refused_when_composing():
+    from hydra.errors import ConfigCompositionException
+
+    with pytest.raises(ConfigCompositionException, match="algo.noise=pink"):
+        config("env=mountaincar_continuous", "algo=td3", "algo.noise=pink")

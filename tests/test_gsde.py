@@ -101,7 +101,6 @@ def test_gsde_resumes_exactly(tmp_path):
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["algo=sac", "env=pendulum", "algo.exploration=sde"], "algo.exploration"),
     (["algo=sac", "env=pendulum", "algo.exploration=gsde", "method=retrace"], "retrace"),
     (["algo=sac", "env=pendulum", "algo.gsde_resample_every=-1"], "gsde_resample_every"),
 ])

@@ -2,6 +2,7 @@
 (checked against the games themselves), the refusal of lb-DR on the stochastic ones, MinAtar's reference network
 and optimiser, and the trainer on tiny budgets."""
 import pytest
+from hydra.errors import ConfigCompositionException
 import torch
 from trainer_configs import SMOKE, config, train
 
@@ -111,12 +112,12 @@ def test_network_choices_are_checked():
     with pytest.raises(ValueError, match="MLP takes vectors"):
         cfg = config("env=minatar_breakout", "algo=dqn")
         build_algorithm(cfg.algo, env_factory(cfg.env)())
-    with pytest.raises(ValueError, match="algo.network must be"):
-        check_config(config("experiment=minatar_dqn", "algo.network=resnet"))
+    with pytest.raises(ConfigCompositionException, match="algo.network=resnet"):  # not one of the schema's choices
+        config("experiment=minatar_dqn", "algo.network=resnet")
     with pytest.raises(ValueError, match="discrete actions"):
         check_config(config("env=pendulum", "algo=ddpg", "algo.network=minatar_cnn"))
-    with pytest.raises(ValueError, match="algo.optimizer must be"):
-        check_config(config("experiment=minatar_dqn", "algo.optimizer=sgd"))
+    with pytest.raises(ConfigCompositionException, match="algo.optimizer=sgd"):
+        config("experiment=minatar_dqn", "algo.optimizer=sgd")
     with pytest.raises(ValueError, match="C x H x W"):
         cfg = config("env=cartpole", "algo=dqn", "algo.network=minatar_cnn")
         build_algorithm(cfg.algo, env_factory(cfg.env)())

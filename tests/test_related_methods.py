@@ -202,6 +202,12 @@ def test_optimality_tightening_estimator_and_penalty_by_hand():
     inf = math.inf
     torch.testing.assert_close(lower, torch.tensor([3.75, 5.5, -inf, 1.75, 1.5, -inf]))
     torch.testing.assert_close(upper, torch.tensor([inf, inf, -6.0, inf, inf, 2.0]))
+    # the diagnostics average the rows that have the bound (a row without one is -inf or +inf)
+    diagnostics = {key: float(value) for key, value in est.diagnostics.items()}
+    assert diagnostics["frac_lower_bounded"] == pytest.approx(4 / 6)
+    assert diagnostics["frac_upper_bounded"] == pytest.approx(2 / 6)
+    assert diagnostics["mean_lower"] == pytest.approx((3.75 + 5.5 + 1.75 + 1.5) / 4)
+    assert diagnostics["mean_upper"] == pytest.approx((-6.0 + 2.0) / 2)
     q = torch.tensor([[3.0, 5.5, 0.0, 2.0, 2.5, 1.0]], requires_grad=True)
     penalty = value_bound_penalty(q, lower, upper, coef=4.0)
     # below: 0.75 on row 0; above: 6 on row 2

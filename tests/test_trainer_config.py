@@ -29,6 +29,8 @@ def test_typos_fail_with_hydra_errors():
         config("algo=dqnn")
     with pytest.raises(ConfigCompositionException):
         config("algo.learning_rate=1e-3")  # not a key of the algo group
+    with pytest.raises(ConfigCompositionException, match="eval.policy=greedyish"):
+        config("eval.policy=greedyish")  # not one of its choices
 
 
 @pytest.mark.parametrize(
@@ -37,7 +39,6 @@ def test_typos_fail_with_hydra_errors():
         (["algo=dqn", "env=mountaincar_continuous"], "needs discrete actions"),
         (["algo=sac", "env=cartpole"], "needs continuous actions"),
         (["method=lb_dr", "method.alpha=1.5"], "alpha"),
-        (["eval.policy=greedyish"], "eval.policy"),
         (["experiment=fetch_ddpg_cpu", "env=fetch_reach", "env.episodic=false", "method=lb_gd"], "episodic"),
     ],
 )
@@ -85,3 +86,17 @@ def test_fetch_bundles_compose():
 def test_unknown_config_attribute_is_an_error():
     with pytest.raises(ConfigAttributeError):
         _ = config().algo.not_a_key
+
+
+def test_method_classes_are_named_as_their_config_names():
+    """``method=lb_dr`` is ``LBDR``, ``method=nstep_lb_dr`` is ``NStepLBDR``: a method's class is its config name
+    without underscores, in any case; the baseline ``none`` is the base class, ``Method``. Each algorithm's config
+    class is its name's too (``algo=discrete_sac`` is ``DiscreteSACConfig``)."""
+    from torchrl_lb.trainer.config import ALGORITHM_CONFIGS
+    from torchrl_lb.trainer.methods import METHODS, Method
+
+    assert METHODS["none"] is Method
+    for name, cls in METHODS.items():
+        assert name == "none" or cls.__name__.lower() == name.replace("_", ""), (name, cls.__name__)
+    for name, cls in ALGORITHM_CONFIGS.items():
+        assert cls.__name__.lower() == name.replace("_", "") + "config", (name, cls.__name__)

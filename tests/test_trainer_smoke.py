@@ -222,7 +222,7 @@ def test_each_method_installs_what_it_is(method):
     algo = build_algorithm(cfg.algo, make())
     rb = replay_buffer(cfg)
     installed = make_method(cfg)
-    extra = installed.install(algo, rb, cfg.algo.gamma, cfg.env)
+    extra = installed.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)
     estimator, buffer, return_bound, extra_losses = INSTALLED[method]
     assert type(algo.loss.value_estimator) is estimator
     assert type(rb) is buffer

@@ -47,7 +47,7 @@ def train(method: str, rewards, steps: int = 400, td_loss: bool = True):
     loss.make_value_estimator(gamma=GAMMA)
     algo = Algorithm(loss=loss, policy=actor, exploration_policy=actor, target_updater=None, anneal=None)
     settings = {"coef": 1.0} if method == "q_lb" else {}
-    extra = METHODS[method](**settings).install(algo, None, GAMMA, EnvConfig(name="chain"))
+    extra = METHODS[method](**settings).prepare_loss(algo, None, GAMMA, EnvConfig(name="chain"))
     optim = torch.optim.SGD(table.parameters(), lr=0.1)
     batch = replay(rewards)
     for _ in range(steps):

@@ -63,7 +63,7 @@ def replay_buffer(cfg: DictConfig):
 
 def install_method(cfg: DictConfig, algo, rb):
     """Installs ``cfg``'s method into ``algo``'s loss, as the entry point does; returns its extra loss terms."""
-    return make_method(cfg).install(algo, rb, cfg.algo.gamma, cfg.env)
+    return make_method(cfg).prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)
 
 
 def parse_series(text: str) -> list[tuple[int, float]]:

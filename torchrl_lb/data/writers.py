@@ -32,6 +32,7 @@ from torchrl_lb.transforms.discounting import (
     BATCH_OK,
     narrow_down,
     place_new_rows,
+    ResolvedBatch,
     resolve_batch,
     truncated_returns,
     write_live,
@@ -308,13 +309,13 @@ class ReturnToGoWriter(RoundRobinWriter):
             merged = np.argsort(group, kind="stable")
             if real is not None:
                 merged = merged[real[merged]]
-            status, resolved = self._resolve(group, merged, reward, done, terminated, truncated, starts)
+            resolved = self._resolve(group, merged, reward, done, terminated, truncated, starts)
         except Exception:
             self._drop_groups(None if group is None else np.unique(group))
             raise
-        if status != BATCH_OK:
-            self._refuse(status, group)
-        (terminated_any, bound, ended_keys, ended_bounds, pending_keys, pending_rewards, num_unbounded) = resolved
+        if resolved.status != BATCH_OK:
+            self._refuse(resolved.status, group)
+        bound, pending_keys, pending_rewards = resolved.bound, resolved.pending_keys, resolved.pending_rewards
         # Everything is validated; from here on the batch is accepted.
         settings, first = self.transform, self._next_sequence
         feature_shape = reward_entry.shape[data.ndim:]
@@ -337,31 +338,29 @@ class ReturnToGoWriter(RoundRobinWriter):
             self._clear_columns(keep=index)  # the storage was just made: its other slots hold no rows yet
 
         # Where this batch landed, and the generation of each slot, for its rows whose episode goes on.
-        if len(pending_keys) > len(self._pending_keys) - len(ended_keys):
+        if len(pending_keys) > len(self._pending_keys) - len(resolved.ended_keys):
             slots = torch.as_tensor(index, dtype=torch.long).reshape(-1)
             generations = self.generations_of(slots).numpy(force=True)
             overwritten = len(slots) - self._storage.max_size
             if overwritten > 0:
                 generations[:overwritten] = -1  # overwritten within this very batch
             place_new_rows(pending_keys, first, slots.numpy(force=True), generations, row_size)
-        self._fill(ended_keys, ended_bounds, *self._layout)
+        self._fill(resolved.ended_keys, resolved.ended_bounds, *self._layout)
         self._pending_keys, self._pending_rewards = pending_keys, pending_rewards
         self._next_sequence = first + num_rows
         self._grouping = grouping if len(pending_rewards) else None
         self._forget_overwritten(row_size)
-        self._count_unbounded(num_unbounded, terminated_any)
+        self._count_unbounded(resolved.num_unbounded, resolved.terminated_any)
         return index
 
-    def _resolve(self, group, merged, reward, done, terminated, truncated, starts) -> tuple[int, list]:
-        """:func:`~torchrl_lb.transforms.discounting.resolve_batch` on this writer's pending rows: its status,
-        and the rest of what it returns."""
+    def _resolve(self, group, merged, reward, done, terminated, truncated, starts) -> ResolvedBatch:
+        """:func:`~torchrl_lb.transforms.discounting.resolve_batch` on this writer's pending rows."""
         settings = self.transform
-        (status, *resolved) = resolve_batch(
+        return resolve_batch(
             self._pending_keys, self._pending_rewards, group, merged, self._next_sequence, reward, done,
             terminated, truncated, starts, settings.gamma, settings.floor_value,
             math.nan if settings.reward_floor is None else settings.reward_floor,
         )
-        return status, resolved
 
     def _refuse(self, status: int, group: np.ndarray) -> None:
         """Raises for a batch ``resolve_batch`` refused, after dropping what it makes untrustworthy."""

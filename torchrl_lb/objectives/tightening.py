@@ -68,9 +68,10 @@ class OptimalityTighteningEstimator(TD0Estimator):
             )
         lower, upper = lower.view_as(target), upper.view_as(target)
         self.bounds = (lower, upper)
-        finite = torch.isfinite(upper)
+        finite, lower_finite = torch.isfinite(upper), torch.isfinite(lower)  # (-inf / +inf: a row without that bound)
         self.diagnostics = {
-            "mean_lower": lower.mean(),
+            "frac_lower_bounded": lower_finite.float().mean(),
+            "mean_lower": torch.where(lower_finite, lower, 0).sum() / lower_finite.sum().clamp_min(1),
             "frac_upper_bounded": finite.float().mean(),
             "mean_upper": torch.where(finite, upper, 0).sum() / finite.sum().clamp_min(1),
             "frac_lower_above_target": (lower > target.detach()).float().mean(),

@@ -14,11 +14,15 @@ from torchrl.record.loggers import Logger, get_logger
 
 from torchrl_lb.collectors import ArrivalOrderTrajIds, ray_collector
 from torchrl_lb.trainer.algorithms import Algorithm
+from torchrl_lb.trainer.choices import CollectorKind, LoggerKind, Optimizer
 from torchrl_lb.trainer.config import AlgoConfig, CollectorConfig, EnvConfig, LoggerConfig
 from torchrl_lb.trainer.envs import env_factory
 
 __all__ = ["seed_everything", "trajectory_numbering", "make_collector", "make_optimizer", "sync_policy_weights",
            "reset_envs", "make_logger"]
+
+
+_MULTI_PROCESS = {CollectorKind.multi_sync: MultiSyncCollector, CollectorKind.multi_async: MultiAsyncCollector}
 
 
 def seed_everything(seed: int) -> None:
@@ -31,18 +35,16 @@ def trajectory_numbering(cfg: CollectorConfig) -> ArrivalOrderTrajIds | None:
     """The renumbering of trajectory ids in arrival order that the multi-process collectors need (their
     workers draw ids from a shared pool in racy order), as their ``postproc``; None for the others (one process
     numbers its trajectories in a fixed order, and Ray runs do not repeat themselves anyway)."""
-    return ArrivalOrderTrajIds() if cfg.kind in ("multi_sync", "multi_async") else None
+    return ArrivalOrderTrajIds() if CollectorKind(cfg.kind) in _MULTI_PROCESS else None
 
 
 def make_optimizer(cfg: AlgoConfig, parameters) -> torch.optim.Optimizer:
     """The optimiser of every term's parameters: Adam (``adam_eps``, ``adam_beta1``), or RMSprop as MinAtar's
     reference DQN runs it (``rmsprop_alpha``, ``rmsprop_eps``, ``rmsprop_momentum``, ``rmsprop_centered``)."""
-    if cfg.optimizer == "adam":
+    if Optimizer(cfg.optimizer) is Optimizer.adam:
         return torch.optim.Adam(parameters, lr=cfg.lr, eps=cfg.adam_eps, betas=(cfg.adam_beta1, 0.999))
-    if cfg.optimizer == "rmsprop":
-        return torch.optim.RMSprop(parameters, lr=cfg.lr, alpha=cfg.rmsprop_alpha, eps=cfg.rmsprop_eps,
-                                   momentum=cfg.rmsprop_momentum, centered=cfg.rmsprop_centered)
-    raise ValueError(f"algo.optimizer must be 'adam' or 'rmsprop', got {cfg.optimizer!r}.")
+    return torch.optim.RMSprop(parameters, lr=cfg.lr, alpha=cfg.rmsprop_alpha, eps=cfg.rmsprop_eps,
+                               momentum=cfg.rmsprop_momentum, centered=cfg.rmsprop_centered)
 
 
 def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, frames_per_batch: int,
@@ -62,25 +64,24 @@ def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, fra
     overruns (``DistStoreError: wait timeout after 60000ms``; 4 s idle, 40 to over 60 s with two busy processes
     on 2 cores).
     """
+    kind = CollectorKind(cfg.kind)
     kwargs = dict(
         policy=algo.exploration_policy,
         frames_per_batch=frames_per_batch,
-        total_frames=total_frames - (frames_done if cfg.kind == "ray" else 0),
+        total_frames=total_frames - (frames_done if kind is CollectorKind.ray else 0),
         init_random_frames=init_random_frames,
         device="cpu",
     )
-    if postproc is not None and cfg.kind not in ("multi_sync", "multi_async"):
-        raise ValueError(f"A postproc is for the multi-process collectors, not collector.kind={cfg.kind!r}.")
-    if cfg.kind == "single":
+    if postproc is not None and kind not in _MULTI_PROCESS:
+        raise ValueError(f"A postproc is for the multi-process collectors, not collector.kind={kind}.")
+    if kind is CollectorKind.single:
         collector = Collector(env_factory(env, cfg.num_envs), **kwargs)
-    elif cfg.kind in ("multi_sync", "multi_async"):
-        kind = MultiSyncCollector if cfg.kind == "multi_sync" else MultiAsyncCollector
-        collector = kind([env_factory(env, cfg.num_envs)] * cfg.num_workers, postproc=postproc, **kwargs)
-    elif cfg.kind == "ray":
+    elif kind in _MULTI_PROCESS:
+        collector = _MULTI_PROCESS[kind]([env_factory(env, cfg.num_envs)] * cfg.num_workers, postproc=postproc,
+                                         **kwargs)
+    else:
         collector = ray_collector(env_factory(env, cfg.num_envs), num_collectors=cfg.num_workers, sync=cfg.sync,
                                   ray_init_config=dict(cfg.ray_init), weight_sync_schemes={}, **kwargs)
-    else:
-        raise ValueError(f"Unknown collector kind {cfg.kind!r}: single, multi_sync, multi_async or ray.")
     reset_envs(collector, seed + frames_done, postproc)
     return collector
 
@@ -122,9 +123,9 @@ def reset_envs(collector, seed: int, numbering: ArrivalOrderTrajIds | None = Non
 def make_logger(cfg: LoggerConfig, run_dir: Path) -> Logger:
     """TorchRL's logger of kind ``cfg.kind``, writing under ``run_dir``."""
     kwargs = OmegaConf.to_container(cfg.kwargs, resolve=True)
-    if cfg.kind == "mlflow":
+    if cfg.kind == LoggerKind.mlflow:
         return _mlflow_logger(cfg, run_dir, kwargs.get("mlflow_kwargs", {}))
-    return get_logger(cfg.kind, logger_name=str(run_dir), experiment_name=cfg.experiment, **kwargs)
+    return get_logger(str(cfg.kind), logger_name=str(run_dir), experiment_name=cfg.experiment, **kwargs)
 
 
 def _mlflow_logger(cfg: LoggerConfig, run_dir: Path, mlflow_kwargs: dict) -> Logger:

@@ -8,6 +8,8 @@ from typing import Any
 
 from omegaconf import DictConfig
 
+from torchrl_lb.trainer.choices import EnvKind
+
 __all__ = ["env_stochasticity"]
 
 
@@ -24,7 +26,7 @@ def env_stochasticity(env_cfg: DictConfig) -> str | None:
     kwargs, entry = made
     name = env_cfg.name
     sticky = kwargs.get("repeat_action_probability", 0.0) or 0.0
-    if env_cfg.kind == "minatar":  # MinAtar's Environment takes it through **kwargs: its default is not visible
+    if env_cfg.kind == EnvKind.minatar:  # MinAtar's Environment takes it through **kwargs: its default is not visible
         from torchrl_lb.envs.minatar import STICKY_ACTION_DEFAULT
 
         sticky = kwargs.get("sticky_action_prob", STICKY_ACTION_DEFAULT) or 0.0
@@ -50,9 +52,9 @@ def _env_kwargs(env_cfg: DictConfig) -> tuple[dict, str] | None:
     import gymnasium as gym
 
     try:
-        if env_cfg.kind == "atari":
+        if env_cfg.kind == EnvKind.atari:
             gym.register_envs(importlib.import_module("ale_py"))
-        elif env_cfg.kind == "minatar":
+        elif env_cfg.kind == EnvKind.minatar:
             from torchrl_lb.envs.minatar import register
 
             register()

@@ -25,13 +25,14 @@ from torchrl.envs.libs.gym import default_info_dict_reader
 
 from torchrl_lb.envs import EpisodicGoalWrapper
 from torchrl_lb.envs.atari import make_atari_env
+from torchrl_lb.trainer.choices import EnvKind
 from torchrl_lb.trainer.config import EnvConfig
 
 __all__ = ["env_factory", "goal_reward_fn", "is_discrete"]
 
 
 def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, episodic: bool,
-              make_kwargs: tuple = (), kind: str = "gym") -> gym.Env:
+              make_kwargs: tuple = (), kind: EnvKind = EnvKind.gym) -> gym.Env:
     """The gymnasium env, after importing the package that registers it, made episodic if asked (``kind:
     minatar``: MinAtar's, with channel-first float frames)."""
     if gym_module:
@@ -39,7 +40,7 @@ def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, 
     kwargs = dict(make_kwargs)
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = int(max_episode_steps)
-    if kind == "minatar":
+    if kind == EnvKind.minatar:
         from torchrl_lb.envs.minatar import make
 
         return make(name, **kwargs)
@@ -49,7 +50,7 @@ def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, 
 
 def _make_one(
     name: str, max_episode_steps: int | None, info_keys: tuple[str, ...] = (), gym_module: str | None = None,
-    episodic: bool = False, make_kwargs: tuple = (), kind: str = "gym",
+    episodic: bool = False, make_kwargs: tuple = (), kind: EnvKind = EnvKind.gym,
 ) -> EnvBase:
     env = GymWrapper(_gym_make(name, max_episode_steps, gym_module, episodic, make_kwargs, kind), device="cpu")
     if info_keys:  # e.g. ("is_success",): written to the "next" entries, where evaluation reads success
@@ -71,7 +72,7 @@ def env_factory(env_cfg: EnvConfig, num_envs: int = 1, *, evaluation: bool = Fal
     builds :func:`~torchrl_lb.envs.atari.make_atari_env` (rewards clipped by ``clip_rewards``, except with
     ``evaluation``, which scores the game); ``kind: minatar`` builds :func:`~torchrl_lb.envs.minatar.make`.
     """
-    if env_cfg.kind == "atari":  # evaluation scores the game: no reward clipping
+    if env_cfg.kind == EnvKind.atari:  # evaluation scores the game: no reward clipping
         make = partial(
             make_atari_env, env_cfg.name, frame_skip=env_cfg.frame_skip,
             clip_rewards=env_cfg.clip_rewards and not evaluation,

@@ -8,6 +8,7 @@ from torchrl.envs import EnvBase, ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule
 
 from torchrl_lb.trainer.algorithms import Algorithm
+from torchrl_lb.trainer.choices import EvalPolicy
 from torchrl_lb.trainer.config import EvalConfig
 
 __all__ = ["eval_policy", "evaluate", "EpsilonRandomActions"]
@@ -15,11 +16,9 @@ __all__ = ["eval_policy", "evaluate", "EpsilonRandomActions"]
 
 def eval_policy(eval_cfg: EvalConfig, algo: Algorithm, env: EnvBase) -> TensorDictModuleBase:
     """The deterministic policy, or it with a fixed share ``epsilon`` of random actions (Atari's 5%)."""
-    if eval_cfg.policy == "deterministic":
-        return algo.policy
-    if eval_cfg.policy == "epsilon":
+    if EvalPolicy(eval_cfg.policy) is EvalPolicy.epsilon:
         return EpsilonRandomActions(algo.policy, env.action_spec, eval_cfg.epsilon)
-    raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {eval_cfg.policy!r}.")
+    return algo.policy
 
 
 class EpsilonRandomActions(TensorDictModuleBase):

@@ -8,11 +8,14 @@ The documentation site's build (``docs/site_hooks/hooks.py``) writes it into ``c
 from __future__ import annotations
 
 import dataclasses
+import enum
 import inspect
 import re
 import typing
 
 from omegaconf import MISSING
+
+from torchrl_lb.trainer.ranges import declared_range
 
 __all__ = ["config_reference", "field_comments"]
 
@@ -38,12 +41,16 @@ def field_comments(cls: type) -> dict[str, str]:
 
 
 def _type_name(annotation) -> str:
+    if isinstance(annotation, type) and issubclass(annotation, enum.Enum):
+        return " \\| ".join(member.value for member in annotation)
     if isinstance(annotation, str):
         return annotation.replace("typing.", "")
     origin = typing.get_origin(annotation)
     if origin is typing.Union:
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
-        return f"Optional[{', '.join(_type_name(a) for a in args)}]"
+        inner = ", ".join(_type_name(a) for a in args)
+        single_enum = len(args) == 1 and isinstance(args[0], type) and issubclass(args[0], enum.Enum)
+        return f"{inner} \\| null" if single_enum else f"Optional[{inner}]"
     if origin is not None:
         return f"{getattr(origin, '__name__', str(origin))}[{', '.join(_type_name(a) for a in typing.get_args(annotation))}]"
     return getattr(annotation, "__name__", str(annotation))
@@ -58,6 +65,8 @@ def _default(field: dataclasses.Field) -> str:
             return f"(the `{type(value).__name__}` below)"
     else:
         return "required"
+    if isinstance(value, enum.Enum):
+        value = value.value
     if value is MISSING or value == "???":
         return "required"
     return f"`{value!r}`".replace("|", "\\|")
@@ -67,7 +76,7 @@ def _table(cls: type, title: str, skip: set[str] = frozenset()) -> str:
     """``cls``'s fields but those in ``skip``, their comments taken from ``cls`` and the dataclasses it extends."""
     doc = inspect.getdoc(cls) or ""
     lines = [f"## {title}", "", f"`{cls.__module__}.{cls.__qualname__}`", "", doc.replace("``", "`"), "",
-             "| key | type | default | what |", "|---|---|---|---|"]
+             "| key | type | default | range | what |", "|---|---|---|---|---|"]
     comments: dict[str, str] = {}
     for base in reversed(cls.__mro__):
         if dataclasses.is_dataclass(base) and base.__module__.startswith("torchrl_lb"):
@@ -77,8 +86,9 @@ def _table(cls: type, title: str, skip: set[str] = frozenset()) -> str:
         if not field.init or field.name.startswith("_") or field.name in skip:
             continue
         text = comments.get(field.name, "").replace("|", "\\|")
+        allowed = declared_range(cls, field.name)
         lines.append(f"| `{field.name}` | `{_type_name(hints.get(field.name, field.type))}` | {_default(field)} | "
-                     f"{text} |")
+                     f"{'' if allowed is None else f'`{allowed}`'} | {text} |")
     return "\n".join(lines) + "\n"
 
 

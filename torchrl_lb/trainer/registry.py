@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from hydra.core.config_store import ConfigStore
 
-from torchrl_lb.trainer.config import (ALGORITHM_CONFIGS, COLLECTORS, LOGGERS, CollectorConfig, EnvConfig,
-                                      LoggerConfig, TrainConfig)
+from torchrl_lb.trainer.choices import CollectorKind, LoggerKind
+from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, CollectorConfig, EnvConfig, LoggerConfig, TrainConfig
 from torchrl_lb.trainer.methods import METHODS
 
 __all__ = ["register_configs"]
@@ -21,14 +21,14 @@ def register_configs() -> None:
         store.store(group="algo", name=name, node=node)
     for name, node in METHODS.items():
         store.store(group="method", name=name, node=node)
-    for kind in COLLECTORS:
+    for kind in CollectorKind:
         ray_init = {"include_dashboard": False, "log_to_driver": False} if kind == "ray" else {}
-        store.store(group="collector", name=kind, node=CollectorConfig(kind=kind, ray_init=ray_init))
-    for kind in LOGGERS:
-        store.store(group="logger", name=kind, node=_logger_defaults(kind))
+        store.store(group="collector", name=kind.value, node=CollectorConfig(kind=kind, ray_init=ray_init))
+    for kind in LoggerKind:
+        store.store(group="logger", name=kind.value, node=_logger_defaults(kind))
 
 
-def _logger_defaults(kind: str) -> LoggerConfig:
+def _logger_defaults(kind: LoggerKind) -> LoggerConfig:
     if kind == "wandb":
         return LoggerConfig(kind=kind, experiment="torchrl-lb",
                             kwargs={"wandb_kwargs": {"project": "torchrl-lb", "offline": True}})

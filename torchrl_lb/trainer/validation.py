@@ -12,114 +12,19 @@ import difflib
 import math
 import tempfile
 import typing
-from dataclasses import dataclass
-from numbers import Integral, Real
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, TrainConfig
+from torchrl_lb.trainer.choices import Exploration, Network
+from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, TrainConfig, algorithm_type
 from torchrl_lb.trainer.determinism import env_stochasticity
 from torchrl_lb.trainer.methods import METHODS, make_method
+from torchrl_lb.trainer.ranges import Range, declared_range
 
-__all__ = ["Range", "RANGES", "check_config", "check_keys", "unknown_keys", "check_outputs", "env_stochasticity"]
+__all__ = ["check_config", "check_keys", "knob_ranges", "unknown_keys", "check_outputs", "env_stochasticity"]
 
-
-@dataclass(frozen=True)
-class Range:
-    """The values a numeric knob may take: ``low <= x <= high`` (``<`` where open), an integer if ``integer``,
-    and ``null`` if ``nullable``."""
-
-    low: float = -math.inf
-    high: float = math.inf
-    integer: bool = False
-    low_open: bool = False
-    high_open: bool = False
-    nullable: bool = False
-
-    def error(self, value: Any) -> str | None:
-        """Why ``value`` is out of range (None when it is in range)."""
-        if value is None:
-            return None if self.nullable else "must be set"
-        if isinstance(value, bool) or not isinstance(value, Integral if self.integer else Real):
-            return f"must be {'an integer' if self.integer else 'a number'}"
-        if math.isnan(value) or value < self.low or value > self.high or (self.low_open and value == self.low) \
-                or (self.high_open and value == self.high):
-            return f"must be in {self}"
-        return None
-
-    def __str__(self) -> str:
-        low, high = ("(" if self.low_open else "[") + f"{self.low:g}", f"{self.high:g}" + (")" if self.high_open else "]")
-        return f"{low}, {high}" + (" or null" if self.nullable else "")
-
-
-_COUNT, _POSITIVE_INT, _UNIT = Range(0, integer=True), Range(1, integer=True), Range(0.0, 1.0)
-_POSITIVE = Range(0.0, low_open=True)
-
-#: Every numeric knob of the config tree and its range; a knob absent from a config (another algo's) is skipped.
-RANGES: dict[str, Range] = {
-    "seed": _COUNT,
-    "total_frames": _POSITIVE_INT,
-    "num_threads": Range(1, integer=True, nullable=True),
-    "checkpoint.every_frames": _COUNT,
-    "checkpoint.keep": _POSITIVE_INT,
-    "eval.every_frames": _POSITIVE_INT,
-    "eval.episodes": _POSITIVE_INT,
-    "eval.max_steps": _POSITIVE_INT,
-    "eval.epsilon": _UNIT,
-    "env.max_episode_steps": Range(1, integer=True, nullable=True),
-    "env.frame_skip": _POSITIVE_INT,
-    "env.repeat_action_probability": Range(0.0, 1.0, nullable=True),
-    "env.reward_floor": Range(nullable=True),
-    "collector.num_envs": _POSITIVE_INT,
-    "collector.num_workers": _POSITIVE_INT,
-    "algo.gamma": Range(0.0, 1.0, low_open=True),
-    "algo.lr": _POSITIVE,
-    "algo.lr_end": Range(0.0, nullable=True),
-    "algo.adam_eps": _POSITIVE,
-    "algo.adam_beta1": Range(0.0, 1.0, high_open=True),
-    "algo.rmsprop_alpha": Range(0.0, 1.0, high_open=True),
-    "algo.rmsprop_eps": _POSITIVE,
-    "algo.rmsprop_momentum": Range(0.0, 1.0, high_open=True),
-    "algo.policy_delay": _POSITIVE_INT,
-    "algo.batch_size": _POSITIVE_INT,
-    "algo.buffer_size": _POSITIVE_INT,
-    "algo.frames_per_batch": _POSITIVE_INT,
-    "algo.init_random_frames": _COUNT,
-    "algo.updates_per_batch": _POSITIVE_INT,
-    "algo.max_grad_norm": Range(0.0, low_open=True, nullable=True),
-    "algo.target_update_interval": _POSITIVE_INT,
-    "algo.target_update_every": _POSITIVE_INT,
-    "algo.eps_init": _UNIT,
-    "algo.eps_end": _UNIT,
-    "algo.eps_anneal_frames": _POSITIVE_INT,
-    "algo.cnn_hidden": _POSITIVE_INT,
-    "algo.tau": Range(0.0, 1.0, low_open=True),
-    "algo.sigma_init": Range(0.0),
-    "algo.sigma_end": Range(0.0),
-    "algo.sigma_anneal_frames": _POSITIVE_INT,
-    "algo.random_eps": _UNIT,
-    "algo.action_l2": Range(0.0),
-    "algo.obs_norm_clip": _POSITIVE,
-    "algo.policy_noise": Range(0.0),
-    "algo.noise_clip": Range(0.0),
-    "algo.alpha_init": _POSITIVE,
-    "algo.gsde_resample_every": _COUNT,
-    "algo.target_entropy_weight": Range(0.0, 1.0, low_open=True),
-    "algo.target_entropy_spread": Range(0.0, 1.0, low_open=True, high_open=True, nullable=True),
-    "method.alpha": _UNIT,
-    "algo.num_qvalue_nets": Range(2, integer=True),
-    "algo.sub_sample_len": _POSITIVE_INT,
-    "algo.batch_renorm_momentum": Range(0.0, 1.0, low_open=True),
-    "algo.batch_renorm_warmup": _COUNT,
-    "algo.batch_renorm_eps": _POSITIVE,
-    "method.her_ratio": _UNIT,
-    "method.n_steps": _POSITIVE_INT,
-    "method.slice_len": _POSITIVE_INT,
-    "method.lmbda": _UNIT,
-    "method.coef": Range(0.0),
-}
 
 _MISSING = object()
 
@@ -186,8 +91,33 @@ def check_config(cfg: DictConfig) -> None:
     _check_combinations(cfg)
 
 
+def knob_ranges(cfg: DictConfig) -> dict[str, Range]:
+    """Every numeric knob of ``cfg`` and its range, as declared with its field (:func:`~torchrl_lb.trainer.ranges.knob`):
+    the schema's (:class:`~torchrl_lb.trainer.config.TrainConfig`, recursively; ``algo`` and ``method`` by their
+    ``name``), by dotted path. A field a subclass redeclares keeps the range of the class it extends."""
+    return _knob_ranges(cfg, TrainConfig, "")
+
+
+def _knob_ranges(cfg: DictConfig, schema: type, prefix: str) -> dict[str, Range]:
+    ranges = {}
+    hints = typing.get_type_hints(schema)
+    for field in dataclasses.fields(schema):
+        allowed = declared_range(schema, field.name)
+        if allowed is not None:
+            ranges[f"{prefix}{field.name}"] = allowed
+            continue
+        if schema is TrainConfig and field.name in ("algo", "method"):  # the group entry's dataclass, by its name
+            sub = (ALGORITHM_CONFIGS if field.name == "algo" else METHODS).get(
+                OmegaConf.select(cfg, f"{field.name}.name", default=None))
+        else:
+            sub = _dataclass_of(hints[field.name])
+        if sub is not None:
+            ranges.update(_knob_ranges(cfg, sub, f"{prefix}{field.name}."))
+    return ranges
+
+
 def _check_ranges(cfg: DictConfig) -> None:
-    for key, allowed in RANGES.items():
+    for key, allowed in knob_ranges(cfg).items():
         value = OmegaConf.select(cfg, key, default=_MISSING)
         if value is _MISSING:
             continue
@@ -205,24 +135,18 @@ def _check_combinations(cfg: DictConfig) -> None:
     if cfg.compile.mode not in COMPILE_MODES:
         raise ValueError(f"compile.mode must be one of {COMPILE_MODES}, got {cfg.compile.mode!r}.")
     algo = cfg.algo
-    if algo.name == "redq" and algo.sub_sample_len >= algo.num_qvalue_nets:
+    capable = algorithm_type(algo)
+    if "sub_sample_len" in algo and algo.sub_sample_len >= algo.num_qvalue_nets:
         raise ValueError(f"algo.sub_sample_len ({algo.sub_sample_len}) must be below algo.num_qvalue_nets "
                          f"({algo.num_qvalue_nets}): REDQ's target is the min over a random subset of its critics.")
-    if algo.name == "dqn" and algo.policy_delay != 1:
-        raise ValueError(f"algo.policy_delay ({algo.policy_delay}) delays an actor's updates; algo=dqn has no actor.")
-    if algo.loss_function not in ("l2", "smooth_l1", "l1"):
-        raise ValueError(f"algo.loss_function must be 'l2', 'smooth_l1' or 'l1', got {algo.loss_function!r}.")
-    if algo.name in ("ddpg", "td3") and algo.noise not in ("gaussian", "ou"):
-        raise ValueError(f"algo.noise must be 'gaussian' or 'ou', got {algo.noise!r}.")
+    if not capable.has_actor and algo.policy_delay != 1:
+        raise ValueError(f"algo.policy_delay ({algo.policy_delay}) delays an actor's updates; algo={algo.name} has no "
+                         "actor.")
     exploration = OmegaConf.select(cfg, "algo.exploration", default=None)
-    if exploration is not None and exploration not in ("independent", "gsde"):
-        raise ValueError(f"algo.exploration must be 'independent' or 'gsde', got {exploration!r}.")
-    if exploration == "gsde" and cfg.method.name == "retrace":
+    if exploration == Exploration.gsde and cfg.method.name == "retrace":
         raise ValueError("method=retrace needs the behaviour policy's log-probability of each stored action; gSDE's "
                          "actions are correlated over time, so a per-step density is not theirs: use "
                          "algo.exploration=independent.")
-    if cfg.eval.policy not in ("deterministic", "epsilon"):
-        raise ValueError(f"eval.policy must be 'deterministic' or 'epsilon', got {cfg.eval.policy!r}.")
     if cfg.total_frames < algo.frames_per_batch:
         raise ValueError(f"total_frames ({cfg.total_frames}) is less than one batch (algo.frames_per_batch="
                          f"{algo.frames_per_batch}): nothing would be collected.")
@@ -236,17 +160,9 @@ def _check_combinations(cfg: DictConfig) -> None:
                                       for v in low_high) or not low_high[0] < low_high[1]):
             raise ValueError(f"algo.target_range must be [low, high], two finite numbers with low < high, or null; "
                              f"got {low_high!r}.")
-    if cfg.env.kind not in ("gym", "minatar", "atari"):
-        raise ValueError(f"env.kind must be 'gym', 'minatar' or 'atari', got {cfg.env.kind!r}.")
-    if algo.optimizer not in ("adam", "rmsprop"):
-        raise ValueError(f"algo.optimizer must be 'adam' or 'rmsprop', got {algo.optimizer!r}.")
-    if algo.network not in (None, "mlp", "nature_cnn", "minatar_cnn"):
-        raise ValueError(f"algo.network must be null, 'mlp', 'nature_cnn' or 'minatar_cnn', got {algo.network!r}.")
-    if algo.network in ("nature_cnn", "minatar_cnn") and algo.name not in ("dqn", "discrete_sac"):
+    if algo.network in (Network.nature_cnn, Network.minatar_cnn) and not capable.discrete_actions:
         raise ValueError(f"algo.network={algo.network} is built for discrete actions: algo=dqn or discrete_sac, not "
                          f"{algo.name}.")
-    if cfg.buffer.storage not in ("tensor", "memmap"):
-        raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {cfg.buffer.storage!r}.")
 
 
 def check_outputs(cfg: DictConfig, run_dir: Path) -> None:

@@ -12,13 +12,15 @@ writes) and ``rewards`` (float64 ``[n]``), sorted by group, each group in time o
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 __all__ = [
     "GROUP", "SEQUENCE", "ADDRESS", "GENERATION", "NUM_KEYS", "RUNNING", "TRUNCATED", "TERMINATED",
     "BATCH_OK", "BATCH_NON_FINITE_REWARD", "BATCH_FLOOR_ABOVE_TERMINATION", "BATCH_REWARD_BELOW_FLOOR",
-    "narrow_down", "place_new_rows", "resolve_batch", "truncated_returns", "write_live",
+    "narrow_down", "place_new_rows", "resolve_batch", "ResolvedBatch", "truncated_returns", "write_live",
 ]
 
 #: Columns of a row's keys.
@@ -167,8 +169,30 @@ def write_live(column: np.ndarray, sequence: np.ndarray, keys: np.ndarray, value
 BATCH_OK, BATCH_NON_FINITE_REWARD, BATCH_FLOOR_ABOVE_TERMINATION, BATCH_REWARD_BELOW_FLOOR = 0, 1, 2, 3
 
 
+class ResolvedBatch(NamedTuple):
+    """What :func:`resolve_batch` returns: with a ``status`` other than ``BATCH_OK`` nothing else is meaningful."""
+
+    status: int  # BATCH_OK, or what is wrong with the batch
+    terminated_any: bool  # whether a row terminated
+    bound: np.ndarray  # the new rows' bounds (-inf where the episode goes on, or was truncated without a floor)
+    ended_keys: np.ndarray  # the keys of the pending rows whose episode ended
+    ended_bounds: np.ndarray  # and their bounds
+    pending_keys: np.ndarray  # the rows still pending (sorted by group, each group in time order; new rows
+    pending_rewards: np.ndarray  # with address and generation -1), and their rewards
+    num_unbounded: int  # how many rows were closed without a bound
+
+
+def resolve_batch(pending_keys: np.ndarray, pending_rewards: np.ndarray, group: np.ndarray, order: np.ndarray,
+                  first: int, reward: np.ndarray, done: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                  starts: np.ndarray, gamma: float, truncation_value: float, reward_floor: float) -> ResolvedBatch:
+    """Bounds for every episode that ends in a new batch (:func:`_resolve_batch`, compiled), as a
+    :class:`ResolvedBatch`."""
+    return ResolvedBatch(*_resolve_batch(pending_keys, pending_rewards, group, order, first, reward, done, terminated,
+                                         truncated, starts, gamma, truncation_value, reward_floor))
+
+
 @njit(cache=True, nogil=True)
-def resolve_batch(
+def _resolve_batch(
     pending_keys: np.ndarray,
     pending_rewards: np.ndarray,
     group: np.ndarray,
@@ -204,8 +228,8 @@ def resolve_batch(
             positive, contradicts it.
 
     Returns:
-        a status (``BATCH_OK``, or what is wrong with the batch: then nothing else is meaningful), whether a row
-        terminated, the new rows' bounds (``-inf`` where the episode goes on, or was truncated without a
+        the fields of :class:`ResolvedBatch`, in order: a status (``BATCH_OK``, or what is wrong with the batch: then
+        nothing else is meaningful), whether a row terminated, the new rows' bounds (``-inf`` where the episode goes on, or was truncated without a
         floor), the keys and bounds of the pending rows whose episode ended, the keys and rewards of the rows
         still pending (sorted by group, each group in time order; new rows with address and generation -1),
         and how many rows were closed without a bound. Every bound is rounded toward ``-inf`` from the exact

@@ -9,20 +9,20 @@ from omegaconf import DictConfig, OmegaConf
 
 from torchrl_lb.trainer.methods.base import ExtraLoss, Method, end_episodes, make_storage
 from torchrl_lb.trainer.methods.bounds import (
-    GoalAndReturnBound,
-    GoalBound,
-    Hindsight,
+    LBDRGD,
+    LBGD,
+    HER,
     NStep,
-    NStepReturnBound,
-    ReturnBound,
+    NStepLBDR,
+    LBDR,
 )
 from torchrl_lb.trainer.methods.related import (
     STEP_COUNT_KEY,
     TRAJ_KEY,
-    OptimalityTightening,
+    OptTight,
     Retrace,
     TDLambda,
-    ValueLowerBound,
+    QLB,
     sequence_sampler,
 )
 
@@ -32,8 +32,8 @@ __all__ = ["Method", "METHODS", "ExtraLoss", "make_method", "make_storage", "end
 #: name -> the method's class (its fields are its config, registered as ``method/<name>``)
 METHODS: dict[str, type[Method]] = {
     method.name: method for method in (
-        Method, ReturnBound, Hindsight, GoalBound, GoalAndReturnBound, NStep, NStepReturnBound, TDLambda, Retrace,
-        OptimalityTightening, ValueLowerBound,
+        Method, LBDR, HER, LBGD, LBDRGD, NStep, NStepLBDR, TDLambda, Retrace,
+        OptTight, QLB,
     )
 }
 

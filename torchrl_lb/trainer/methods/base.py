@@ -21,7 +21,8 @@ from torchrl_lb import DiscountedReturnToGo
 from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.trainer.algorithms import Algorithm
-from torchrl_lb.trainer.config import BufferConfig, EnvConfig
+from torchrl_lb.trainer.choices import EnvKind, StorageKind
+from torchrl_lb.trainer.config import BufferConfig, EnvConfig, MethodConfig
 from torchrl_lb.trainer.determinism import env_stochasticity
 from torchrl_lb.transforms import ResettableMultiStep
 from torchrl_lb.transforms.frames import StoreNextFrameOnly
@@ -33,7 +34,7 @@ ExtraLoss = Callable[[TensorDictBase], torch.Tensor]
 
 
 @dataclass
-class Method:
+class Method(MethodConfig):
     """The baseline (``method=none``): transitions sampled uniformly, the loss's own TD(0) target.
 
     Every other method subclasses it and overrides what it changes."""
@@ -50,7 +51,7 @@ class Method:
     def replay_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
         """The buffer: a plain one, with Atari's frame-saving storage transform, and the method's transforms."""
         rb = self.make_buffer(storage, batch_size, gamma, env)
-        if env.kind == "atari":
+        if env.kind == EnvKind.atari:
             rb.append_transform(StoreNextFrameOnly())  # each stacked observation stored once
         if self.stores_action:  # copied at sample time
             rb.append_transform(RenameTransform(["action"], [STORED_ACTION_KEY], create_copy=True))
@@ -68,8 +69,9 @@ class Method:
         if terminated_key:
             loss.set_keys(done=terminated_key, terminated=terminated_key)
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
-        """Changes ``algo.loss``'s target as the method needs; returns the loss terms it adds, by name."""
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        """Prepares ``algo.loss`` for the method: its termination key (``env.terminated_key``), its target (the
+        bounded one for lb-DR, n-step, Retrace...); returns the loss terms the method adds, by name (none here)."""
         self.use_termination(algo.loss, env.terminated_key)
         return {}
 
@@ -121,8 +123,6 @@ def attach_return_to_go(rb: TensorDictReplayBuffer, gamma: float, reward_floor: 
 
 def make_storage(buffer: BufferConfig, size: int) -> Storage:
     """TorchRL's storage of ``buffer.storage``: in memory, or memory-mapped files under ``buffer.scratch_dir``."""
-    if buffer.storage == "tensor":
+    if StorageKind(buffer.storage) is StorageKind.tensor:
         return LazyTensorStorage(size)
-    if buffer.storage == "memmap":
-        return LazyMemmapStorage(size, scratch_dir=buffer.scratch_dir)
-    raise ValueError(f"buffer.storage must be 'tensor' or 'memmap', got {buffer.storage!r}.")
+    return LazyMemmapStorage(size, scratch_dir=buffer.scratch_dir)

@@ -14,7 +14,9 @@ from torchrl.data.replay_buffers import Storage
 from torchrl_lb import lower_bound
 from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.trainer.algorithms import Algorithm
-from torchrl_lb.trainer.config import EnvConfig
+from torchrl_lb.trainer.choices import CollectorKind, EnvKind
+from torchrl_lb.trainer.config import EnvConfig, algorithm_type
+from torchrl_lb.trainer.ranges import POSITIVE_INT, UNIT, knob
 from torchrl_lb.trainer.envs import goal_reward_fn
 from torchrl_lb.trainer.methods.base import (
     ExtraLoss,
@@ -25,17 +27,17 @@ from torchrl_lb.trainer.methods.base import (
 )
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, multi_step_transforms
 
-__all__ = ["ReturnBound", "Hindsight", "GoalBound", "GoalAndReturnBound", "NStep", "NStepReturnBound"]
+__all__ = ["LBDR", "HER", "LBGD", "LBDRGD", "NStep", "NStepLBDR"]
 
 _REWARD_FLOOR = "${oc.select:env.reward_floor,null}"  # the env's worst reward, if it declares one
 
 
 @dataclass
-class ReturnBound(Method):
+class LBDR(Method):
     """lb-DR: ``y <- (1 - alpha) y + alpha max(f, y)`` with ``f`` the stored discounted return-to-go."""
 
     name: str = "lb_dr"
-    alpha: float = 1.0
+    alpha: float = knob(1.0, UNIT)
     reward_floor: Optional[float] = _REWARD_FLOOR  # bounds the tail of a truncated episode
     allow_stochastic: bool = False  # accept the bias of a return bound on a stochastic env
 
@@ -46,23 +48,24 @@ class ReturnBound(Method):
     def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
         attach_return_to_go(rb, gamma, self.reward_floor, env)
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         lower_bound(algo.loss, rb, alpha=self.alpha)
         return {}
 
 
 @dataclass
-class Hindsight(Method):
+class HER(Method):
     """HER: a share ``her_ratio`` of each batch gets a future achieved goal (no bound)."""
 
     name: str = "her"
-    her_ratio: float = 0.8
+    her_ratio: float = knob(0.8, UNIT)
 
     def check(self, cfg: DictConfig) -> None:
         if not cfg.env.goal_env:
             raise ValueError(f"method={self.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
-        if cfg.collector.kind == "multi_async" or (cfg.collector.kind == "ray" and not cfg.collector.sync):
+        if cfg.collector.kind == CollectorKind.multi_async or (cfg.collector.kind == CollectorKind.ray
+                                                                   and not cfg.collector.sync):
             raise ValueError(f"method={self.name} needs every env in every batch (collector=single, multi_sync, or ray "
                              "with collector.sync=true): its hindsight buffer closes a trajectory missing from a "
                              "batch, so batches of one worker at a time would cut the other workers' episodes.")
@@ -77,11 +80,11 @@ class Hindsight(Method):
 
 
 @dataclass
-class GoalBound(Hindsight):
+class LBGD(HER):
     """HER + the goal-distance bound on relabelled rows: ``f = -(1 - gamma^d) / (1 - gamma)``."""
 
     name: str = "lb_gd"
-    alpha: float = 1.0
+    alpha: float = knob(1.0, UNIT)
     tight: bool = False  # true: the first step k <= d at which the stored trajectory already reaches the new goal
 
     def check(self, cfg: DictConfig) -> None:
@@ -94,14 +97,14 @@ class GoalBound(Hindsight):
     def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
         return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=True, tight=self.tight)
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         lower_bound(algo.loss, rb, alpha=self.alpha)
         return {}
 
 
 @dataclass
-class GoalAndReturnBound(GoalBound):
+class LBDRGD(LBGD):
     """HER + both bounds: the return-to-go on rows that keep their goal, the goal-distance bound on relabelled
     ones (the stored return belongs to the original goal)."""
 
@@ -123,19 +126,17 @@ class NStep(Method):
     stored actions after ``t`` were the behaviour policy's; paper, Appendix A.5.1)."""
 
     name: str = "nstep"
-    n_steps: int = 3
+    n_steps: int = knob(3, POSITIVE_INT)
 
     def check(self, cfg: DictConfig) -> None:
-        if cfg.collector.kind not in ("single", "multi_sync"):
+        if cfg.collector.kind not in (CollectorKind.single, CollectorKind.multi_sync):
             raise ValueError(f"method={self.name} needs collector=single or multi_sync: MultiStepTransform joins "
                              "each batch to the previous one env by env, which batches from alternating workers break.")
-        if cfg.env.kind == "atari":
+        if cfg.env.kind == EnvKind.atari:
             raise ValueError(f"method={self.name} is not supported on Atari: n-step next observations are not the "
                              "current stack shifted by one frame, which the frame-saving storage needs.")
-        if self.n_steps < 1:
-            raise ValueError(f"method.n_steps must be positive, got {self.n_steps}.")
-        if cfg.algo.name == "redq":
-            raise ValueError(f"method={self.name} does not work with algo=redq: TorchRL's REDQLoss drops "
+        if not algorithm_type(cfg.algo).reads_n_step_discount:
+            raise ValueError(f"method={self.name} does not work with algo={cfg.algo.name}: its TorchRL loss drops "
                              "steps_to_next_obs before its target, so it would discount n-step rows by gamma instead "
                              "of gamma ** n.")
 
@@ -144,7 +145,7 @@ class NStep(Method):
         for transform in multi_step_transforms(self.n_steps, gamma, terminated_key=env.terminated_key or "terminated"):
             rb.append_transform(transform)
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         algo.loss.set_keys(terminated=N_STEP_TERMINATED_KEY)  # is the n-step next observation terminal
         return {}
@@ -154,11 +155,11 @@ class NStep(Method):
 
 
 @dataclass
-class NStepReturnBound(NStep):
+class NStepLBDR(NStep):
     """n-step targets lower bounded by the stored discounted return (lb-DR on top of MultiStepTransform)."""
 
     name: str = "nstep_lb_dr"
-    alpha: float = 1.0
+    alpha: float = knob(1.0, UNIT)
     reward_floor: Optional[float] = _REWARD_FLOOR
     allow_stochastic: bool = False
 
@@ -171,7 +172,7 @@ class NStepReturnBound(NStep):
         super().add_transforms(rb, gamma, env)
         attach_return_to_go(rb, gamma, self.reward_floor, env)  # on the n-step rows as stored
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
-        super().install(algo, rb, gamma, env)
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+        super().prepare_loss(algo, rb, gamma, env)
         lower_bound(algo.loss, rb, alpha=self.alpha)
         return {}

@@ -20,10 +20,11 @@ from torchrl_lb.objectives.install import install_estimator
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 from torchrl_lb.trainer.algorithms import Algorithm, stored_action
-from torchrl_lb.trainer.config import EnvConfig
+from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, EnvConfig, algorithm_type
+from torchrl_lb.trainer.ranges import POSITIVE_INT, UNIT, Range, knob
 from torchrl_lb.trainer.methods.base import ExtraLoss, Method, attach_return_to_go, check_return_bound
 
-__all__ = ["Sequences", "TDLambda", "Retrace", "OptimalityTightening", "ValueLowerBound", "sequence_sampler",
+__all__ = ["Sequences", "TDLambda", "Retrace", "OptTight", "QLB", "sequence_sampler",
            "recording_actor", "target_log_prob", "target_taken_value",
            "TRAJ_KEY", "STEP_COUNT_KEY"]
 
@@ -54,7 +55,7 @@ def sequence_sampler(slice_len: int) -> SliceSampler:
 class Sequences(Method):
     """Batches of whole sub-trajectories of ``slice_len`` steps (the base of the multi-step-target methods)."""
 
-    slice_len: int = 3
+    slice_len: int = knob(3, POSITIVE_INT)
 
     def check(self, cfg: DictConfig) -> None:
         if OmegaConf.select(cfg, "algo.target_range", default=None) is not None:
@@ -80,12 +81,12 @@ class TDLambda(Sequences):
     best: 3 steps, lambda 0.95 (Appendix A.5.1)."""
 
     name: str = "td_lambda"
-    lmbda: float = 0.95
+    lmbda: float = knob(0.95, UNIT)
 
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
-        if cfg.algo.name in ("redq", "crossq"):
-            raise ValueError(f"method=td_lambda is checked with {', '.join(CRITIC_READING_ALGORITHMS)}, not "
+        if not algorithm_type(cfg.algo).critics_readable:
+            raise ValueError(f"method=td_lambda is checked with {', '.join(_with('critics_readable'))}, not "
                              f"{cfg.algo.name}, whose loss computes its next values its own way (REDQ: a random pair "
                              "of critics, on a selection of the batch; CrossQ: online critics, jointly with (s, a)).")
         if cfg.env.terminated_key:
@@ -94,27 +95,24 @@ class TDLambda(Sequences):
                              "done (a life loss), and the sampler marks slice ends in 'done'. Use retrace or "
                              "opt_tight, which stop at either.")
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         algo.loss.make_value_estimator(ValueEstimators.TDLambda, gamma=gamma, lmbda=self.lmbda)
         return {}
 
 
-#: Algorithms whose target policy has a log-probability at the stored actions (Retrace's traces). DDPG's and
-#: TD3's deterministic continuous actors have density 0 there: their Retrace is the one-step target.
-RETRACE_ALGORITHMS = ("dqn", "sac", "discrete_sac")
-#: Algorithms whose critics the value penalties (opt_tight, q_lb) and Retrace's target Q'(s, a) read as the loss
-#: does. Not REDQ (its target is the min of a random pair of its 10 critics, not of all) nor CrossQ (no target
-#: networks, and an extra forward of its batch-renormalised critics would move their statistics).
-CRITIC_READING_ALGORITHMS = ("dqn", "discrete_sac", "ddpg", "td3", "sac")
+def _with(capability: str) -> list[str]:
+    """The algorithms that have ``capability`` (a class attribute of their config), for the messages."""
+    return [name for name, config in ALGORITHM_CONFIGS.items() if getattr(config, capability)]
 
 
-def check_reads_critics(method: str, algo: str) -> None:
+def check_reads_critics(method: str, algo: DictConfig) -> None:
     """Refuses a method that reads the critics itself with an algorithm whose critics it would misread."""
-    if algo not in CRITIC_READING_ALGORITHMS:
+    if not algorithm_type(algo).critics_readable:
         raise ValueError(f"method={method} reads the loss's critics itself, which is wired for "
-                         f"{', '.join(CRITIC_READING_ALGORITHMS)}, not {algo}: REDQ's target is the min over a random "
-                         "pair of its critics and CrossQ has no target networks (and batch-renormalised critics).")
+                         f"{', '.join(_with('critics_readable'))}, not {algo.name}: REDQ's target is the min over a "
+                         "random pair of its critics and CrossQ has no target networks (and batch-renormalised "
+                         "critics).")
 
 
 @dataclass
@@ -123,19 +121,20 @@ class Retrace(Sequences):
     greedy target policy makes ``c = lmbda`` on greedy actions, 0 otherwise; SAC and discrete SAC store log mu."""
 
     name: str = "retrace"
-    lmbda: float = 0.95
+    lmbda: float = knob(0.95, UNIT)
 
     stores_action = True
 
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
-        check_reads_critics(self.name, cfg.algo.name)
-        if cfg.algo.name not in RETRACE_ALGORITHMS:
-            raise ValueError(f"method=retrace needs a target policy with a log-probability "
-                             f"({', '.join(RETRACE_ALGORITHMS)}); {cfg.algo.name}'s deterministic actor has density 0 "
-                             "at a stored continuous action, so every trace would be 0 (the one-step target).")
+        check_reads_critics(self.name, cfg.algo)
+        if not algorithm_type(cfg.algo).target_policy_has_density:
+            retrace = [name for name in _with("target_policy_has_density") if name in _with("critics_readable")]
+            raise ValueError(f"method=retrace needs a target policy with a log-probability ({', '.join(retrace)}); "
+                             f"{cfg.algo.name}'s deterministic actor has density 0 at a stored continuous action, so "
+                             "every trace would be 0 (the one-step target).")
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         self._random_log_prob = None
         if isinstance(algo.exploration_policy, ProbabilisticActor):  # it records log mu of what it samples
@@ -153,25 +152,25 @@ class Retrace(Sequences):
 
 
 @dataclass
-class OptimalityTightening(Sequences):
+class OptTight(Sequences):
     """He et al. (2016): the TD loss plus ``coef * (relu(L - Q)^2 + relu(Q - U)^2)``, with ``L`` and ``U`` the
     bootstrapped bounds from the 2- to (n_steps + 1)-step returns after and before each row, on sub-trajectories
     of ``slice_len = 2 n_steps + 3``. Their K = 4 and penalty 4 (paper, Appendix A.5.2)."""
 
     name: str = "opt_tight"
-    n_steps: int = 4
-    slice_len: int = 11
-    coef: float = 4.0
+    n_steps: int = knob(4, POSITIVE_INT)
+    slice_len: int = knob(11, POSITIVE_INT)
+    coef: float = knob(4.0, Range(0.0))
 
     stores_action = True
 
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
-        check_reads_critics(self.name, cfg.algo.name)
+        check_reads_critics(self.name, cfg.algo)
         if self.n_steps < 1:
             raise ValueError(f"method.n_steps must be positive, got {self.n_steps}.")
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         install_estimator(algo.loss, OptimalityTighteningEstimator, n_steps=self.n_steps, slice_len=self.slice_len,
                           taken_value=target_taken_value(algo))
@@ -184,25 +183,25 @@ class OptimalityTightening(Sequences):
 
 
 @dataclass
-class ValueLowerBound(Method):
+class QLB(Method):
     """Self-imitation style (Oh et al., 2018): the TD loss plus ``coef * relu(f - Q)^2`` with ``f`` the stored
     discounted return; an over-estimating Q gets no push back from it (paper, Section 4.2)."""
 
     name: str = "q_lb"
-    coef: float = 1.0
+    coef: float = knob(1.0, Range(0.0))
     reward_floor: Optional[float] = "${oc.select:env.reward_floor,null}"
     allow_stochastic: bool = False
 
     stores_action = True
 
     def check(self, cfg: DictConfig) -> None:
-        check_reads_critics(self.name, cfg.algo.name)
+        check_reads_critics(self.name, cfg.algo)
         check_return_bound(self, cfg, 1.0, self.allow_stochastic)
 
     def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
         attach_return_to_go(rb, gamma, self.reward_floor, env)
 
-    def install(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         coef = self.coef
 
