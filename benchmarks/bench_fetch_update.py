@@ -18,7 +18,7 @@ from trainer_configs import config  # noqa: E402
 
 from torchrl_lb.trainer.algorithms import ActionPenalty, build_algorithm  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_storage, make_method  # noqa: E402
+from torchrl_lb.trainer.methods import attach_bounds, make_method, make_storage  # noqa: E402
 
 UPDATES = 40
 
@@ -34,6 +34,7 @@ def make_case(hidden: str, reuse: bool):
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
+    attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     penalty = extra["loss_action_l2"]
     extra["loss_action_l2"] = ActionPenalty(penalty.actor, penalty.weight, penalty.scale, reuse=reuse)
     fill_randomly(make, algo, method, rb)

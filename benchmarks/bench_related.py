@@ -24,7 +24,7 @@ from trainer_configs import config, replay_buffer  # noqa: E402
 
 from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_method  # noqa: E402
+from torchrl_lb.trainer.methods import attach_bounds, make_method  # noqa: E402
 
 METHODS_COMPARED = ["none", "lb_dr", "nstep", "nstep_lb_dr", "td_lambda", "retrace", "opt_tight", "q_lb"]
 TASKS = {"CartPole-v1 / dqn": ("env=cartpole", "algo=dqn"), "Pendulum-v1 / sac": ("env=pendulum", "algo=sac")}
@@ -38,6 +38,7 @@ def build(overrides: tuple[str, ...], method: str, frames: int):
     method_ = make_method(cfg)
     rb = replay_buffer(cfg)
     extra = {**algo.extra_losses, **method_.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
+    attach_bounds(method_, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=200, total_frames=frames)
     collector.set_seed(0)
     for data in collector:

@@ -26,7 +26,7 @@ from trainer_configs import config  # noqa: E402
 
 from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_storage, make_method  # noqa: E402
+from torchrl_lb.trainer.methods import attach_bounds, make_method, make_storage  # noqa: E402
 
 UPDATES = 40
 OVERRIDES = ("experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd", "collector=single")
@@ -55,6 +55,7 @@ def make_case(name: str):
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
+    attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     fill_randomly(make, algo, method, rb)
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     loss = torch.compile(algo.loss) if name == "compiled" else algo.loss

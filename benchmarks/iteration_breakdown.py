@@ -24,7 +24,7 @@ from trainer_configs import config  # noqa: E402
 from torchrl_lb.trainer.algorithms import build_algorithm  # noqa: E402
 from torchrl_lb.trainer.builders import make_collector  # noqa: E402
 from torchrl_lb.trainer.envs import env_factory  # noqa: E402
-from torchrl_lb.trainer.methods import make_storage, make_method  # noqa: E402
+from torchrl_lb.trainer.methods import attach_bounds, make_method, make_storage  # noqa: E402
 from torchrl_lb.trainer.update import gradient_step, maybe_compile  # noqa: E402
 
 
@@ -50,6 +50,7 @@ def breakdown(overrides: list[str], *, compiled: bool, batches: int, repeats: in
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra_losses = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
+    attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     frames_per_batch = cfg.algo.frames_per_batch
     # The policy acts from the first frame (no random warm-up), as it does for most of a run.

@@ -20,6 +20,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torchrl.checkpoint import GlobalRNGState
 
+from torchrl_lb import lower_bound
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.builders import (
     make_collector,
@@ -66,16 +67,26 @@ def main(cfg: DictConfig) -> dict[str, float]:
         torch.set_num_threads(cfg.num_threads)
     seed_everything(cfg.seed)
 
-    # The algorithm (networks, TorchRL loss, exploration), then the method: its buffer and what it changes in
-    # the loss (for lb_dr: the bound stored at write time, and the bounded TD target).
+    # The algorithm: its networks, exploration policy and TorchRL loss (DQNLoss, DiscreteSACLoss, DDPGLoss, TD3Loss,
+    # SACLoss, REDQLoss or CrossQLoss); then the method's TorchRL replay buffer (a TensorDictReplayBuffer, or for
+    # hindsight relabelling a HindsightReplayBuffer, which extends it) with the method's transforms.
     method = make_method(cfg)
     spec_env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()
+    loss = algo.loss
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
                               cfg.env)
     extra_losses = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
-    optimizer = make_optimizer(cfg.algo, algo.loss.parameters())
+    # The two lines of value target lower bounding, for the methods that bound by the return (lb_dr, nstep_lb_dr,
+    # lb_dr_gd; q_lb stores it for its penalty) and the target (the lb_* methods; lb_gd's goal bound is made by
+    # its buffer):
+    return_to_go = method.return_to_go(cfg.algo.gamma, cfg.env)
+    if return_to_go is not None:
+        return_to_go.attach(rb)  # the discounted return-to-go stored with every row, as the rows are written
+    if method.bounds_target:
+        lower_bound(loss, rb, alpha=method.alpha)  # the loss's TD target y becomes max(f, y)
+    optimizer = make_optimizer(cfg.algo, loss.parameters())
 
     # Checkpoints: TorchRL's torchrl.checkpoint, every file digested; a resumed run loads the latest.
     counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,

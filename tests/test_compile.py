@@ -11,7 +11,7 @@ from trainer_configs import config
 from torchrl_lb.trainer.algorithms import build_algorithm
 from torchrl_lb.trainer.config import CompileConfig
 from torchrl_lb.trainer.envs import env_factory
-from torchrl_lb.trainer.methods import make_storage, make_method
+from torchrl_lb.trainer.methods import attach_bounds, make_method, make_storage
 from torchrl_lb.trainer.update import gradient_step, maybe_compile
 
 UPDATES = 1000
@@ -36,6 +36,7 @@ def _trainer_parts(seed: int = 0):
     rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
                               cfg.algo.gamma, cfg.env)
     extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
+    attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=500, total_frames=2000)
     collector.set_seed(seed)
     for data in collector:

@@ -8,7 +8,7 @@ from torchrl.collectors import Collector
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.envs.utils import RandomPolicy
 from torchrl.objectives.value import TD0Estimator, TDLambdaEstimator
-from trainer_configs import SMOKE, config, replay_buffer, run_logs, train
+from trainer_configs import SMOKE, config, install_method, replay_buffer, run_logs, train
 
 from torchrl_lb import DiscountedReturnToGo, LowerBoundedTDEstimator
 from torchrl_lb.data import HindsightReplayBuffer
@@ -222,7 +222,7 @@ def test_each_method_installs_what_it_is(method):
     algo = build_algorithm(cfg.algo, make())
     rb = replay_buffer(cfg)
     installed = make_method(cfg)
-    extra = installed.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)
+    extra = install_method(cfg, algo, rb)
     estimator, buffer, return_bound, extra_losses = INSTALLED[method]
     assert type(algo.loss.value_estimator) is estimator
     assert type(rb) is buffer

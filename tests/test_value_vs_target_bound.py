@@ -19,6 +19,7 @@ from transitions import transitions
 
 from torchrl_lb.trainer.algorithms import Algorithm
 from torchrl_lb.trainer.config import EnvConfig
+from torchrl_lb import lower_bound
 from torchrl_lb.trainer.methods import METHODS
 
 GAMMA = 0.9
@@ -47,7 +48,10 @@ def train(method: str, rewards, steps: int = 400, td_loss: bool = True):
     loss.make_value_estimator(gamma=GAMMA)
     algo = Algorithm(loss=loss, policy=actor, exploration_policy=actor, target_updater=None, anneal=None)
     settings = {"coef": 1.0} if method == "q_lb" else {}
-    extra = METHODS[method](**settings).prepare_loss(algo, None, GAMMA, EnvConfig(name="chain"))
+    chosen = METHODS[method](**settings)
+    extra = chosen.prepare_loss(algo, None, GAMMA, EnvConfig(name="chain"))
+    if chosen.bounds_target:  # the training script's second line (the bound is in the batch: no buffer)
+        lower_bound(loss, None, alpha=chosen.alpha)
     optim = torch.optim.SGD(table.parameters(), lr=0.1)
     batch = replay(rewards)
     for _ in range(steps):

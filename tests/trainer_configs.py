@@ -10,6 +10,7 @@ from types import ModuleType
 from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, open_dict
 
+from torchrl_lb import lower_bound
 from torchrl_lb.trainer.registry import register_configs
 from torchrl_lb.trainer.methods import make_storage, make_method
 
@@ -56,14 +57,24 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> dict[str, float
 
 
 def replay_buffer(cfg: DictConfig):
-    """The buffer of ``cfg``'s method, as the entry point builds it."""
-    return make_method(cfg).replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
-                                        cfg.algo.gamma, cfg.env)
+    """The buffer of ``cfg``'s method, as the entry point builds it (with the return-to-go, if the method has it)."""
+    method = make_method(cfg)
+    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
+                              cfg.env)
+    return_to_go = method.return_to_go(cfg.algo.gamma, cfg.env)
+    if return_to_go is not None:
+        return_to_go.attach(rb)
+    return rb
 
 
 def install_method(cfg: DictConfig, algo, rb):
-    """Installs ``cfg``'s method into ``algo``'s loss, as the entry point does; returns its extra loss terms."""
-    return make_method(cfg).prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)
+    """Installs ``cfg``'s method into ``algo``'s loss, as the entry point does (with the bounded target, if the
+    method has it); returns its extra loss terms."""
+    method = make_method(cfg)
+    extra = method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)
+    if method.bounds_target:
+        lower_bound(algo.loss, rb, alpha=method.alpha)
+    return extra
 
 
 def parse_series(text: str) -> list[tuple[int, float]]:

@@ -6,6 +6,11 @@ The paper's methods bound the target (``lb_dr``, ``lb_gd``, ``lb_dr_gd``, next t
 where they exist (``nstep``, ``nstep_lb_dr``, ``td_lambda``, ``retrace``, ``opt_tight``, ``q_lb``).
 """
 from omegaconf import DictConfig, OmegaConf
+from torchrl.data import TensorDictReplayBuffer
+from torchrl.objectives import LossModule
+
+from torchrl_lb import lower_bound
+from torchrl_lb.trainer.config import EnvConfig
 
 from torchrl_lb.trainer.methods.base import ExtraLoss, Method, end_episodes, make_storage
 from torchrl_lb.trainer.methods.bounds import (
@@ -26,7 +31,7 @@ from torchrl_lb.trainer.methods.related import (
     sequence_sampler,
 )
 
-__all__ = ["Method", "METHODS", "ExtraLoss", "make_method", "make_storage", "end_episodes", "sequence_sampler",
+__all__ = ["Method", "METHODS", "ExtraLoss", "make_method", "attach_bounds", "make_storage", "end_episodes", "sequence_sampler",
            "TRAJ_KEY", "STEP_COUNT_KEY"]
 
 #: name -> the method's class (its fields are its config, registered as ``method/<name>``)
@@ -47,3 +52,13 @@ def make_method(cfg: DictConfig) -> Method:
     if not isinstance(method, METHODS[name]):  # composed without the schema: build it from the keys
         method = METHODS[name](**method)
     return method
+
+
+def attach_bounds(method: Method, loss: LossModule, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
+    """The training script's two lines of lower bounding, for scripts that build its objects another way (the
+    benchmarks, the tests): ``method``'s return-to-go attached to ``rb``, and ``loss``'s target bounded."""
+    return_to_go = method.return_to_go(gamma, env)
+    if return_to_go is not None:
+        return_to_go.attach(rb)
+    if method.bounds_target:
+        lower_bound(loss, rb, alpha=method.alpha)

@@ -7,7 +7,7 @@ Hydra's ConfigStore under ``method/<name>``, and :func:`~torchrl_lb.trainer.meth
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ClassVar
 
 import torch
 from omegaconf import DictConfig
@@ -44,6 +44,14 @@ class Method(MethodConfig):
     #: the buffer keeps a copy of the stored action under STORED_ACTION_KEY, for a method that reads Q(s, a) or
     #: pi(a | s) of it after the loss ran (DQNLoss replaces "action" by the greedy one in what its estimator sees)
     stores_action = False
+    #: the loss's TD target is bounded by what the buffer stores (``lower_bound(loss, rb, alpha=method.alpha)``, in
+    #: the training script): the lb_* methods
+    bounds_target: ClassVar[bool] = False
+
+    def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo | None:
+        """The transform that stores the discounted return-to-go with every row, for the methods that bound by it
+        (the training script attaches it, after the method's own transforms); None for the others."""
+        return None
 
     def check(self, cfg: DictConfig) -> None:
         """Refuses, before anything is built, settings this method cannot work with (the composed config)."""
@@ -115,10 +123,11 @@ def check_alpha(method: Method, alpha: float) -> None:
         raise ValueError(f"method.alpha must be in [0, 1], got {alpha}.")
 
 
-def attach_return_to_go(rb: TensorDictReplayBuffer, gamma: float, reward_floor: float | None, env: EnvConfig) -> None:
-    """Stores the discounted return-to-go with every row, computed on the rows as stored (after n-step ones)."""
-    terminated = env.terminated_key or "terminated"  # Atari: a life loss ends the return
-    DiscountedReturnToGo(gamma, reward_floor=reward_floor, terminated_key=("next", terminated)).attach(rb)
+def make_return_to_go(gamma: float, reward_floor: float | None, env: EnvConfig) -> DiscountedReturnToGo:
+    """The discounted return-to-go of the rows as stored (after n-step ones, when attached after them), with the
+    env's termination (Atari: a life loss ends the return) and worst reward."""
+    terminated = env.terminated_key or "terminated"
+    return DiscountedReturnToGo(gamma, reward_floor=reward_floor, terminated_key=("next", terminated))
 
 
 def make_storage(buffer: BufferConfig, size: int) -> Storage:

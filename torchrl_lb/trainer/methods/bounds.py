@@ -4,14 +4,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import ClassVar, Optional
 
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.data.replay_buffers import Storage
 
-from torchrl_lb import lower_bound
+from torchrl_lb import DiscountedReturnToGo
 from torchrl_lb.data import HindsightReplayBuffer
 from torchrl_lb.trainer.algorithms import Algorithm
 from torchrl_lb.trainer.choices import CollectorKind, EnvKind
@@ -21,9 +21,9 @@ from torchrl_lb.trainer.envs import goal_reward_fn
 from torchrl_lb.trainer.methods.base import (
     ExtraLoss,
     Method,
-    attach_return_to_go,
     check_alpha,
     check_return_bound,
+    make_return_to_go,
 )
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY, multi_step_transforms
 
@@ -38,6 +38,7 @@ class LBDR(Method):
 
     name: str = "lb_dr"
     alpha: float = knob(1.0, UNIT)
+    bounds_target: ClassVar[bool] = True
     reward_floor: Optional[float] = _REWARD_FLOOR  # bounds the tail of a truncated episode
     allow_stochastic: bool = False  # accept the bias of a return bound on a stochastic env
 
@@ -45,13 +46,8 @@ class LBDR(Method):
         check_alpha(self, self.alpha)
         check_return_bound(self, cfg, self.alpha, self.allow_stochastic)
 
-    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
-        attach_return_to_go(rb, gamma, self.reward_floor, env)
-
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
-        self.use_termination(algo.loss, env.terminated_key)
-        lower_bound(algo.loss, rb, alpha=self.alpha)
-        return {}
+    def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo:
+        return make_return_to_go(gamma, self.reward_floor, env)
 
 
 @dataclass
@@ -85,6 +81,7 @@ class LBGD(HER):
 
     name: str = "lb_gd"
     alpha: float = knob(1.0, UNIT)
+    bounds_target: ClassVar[bool] = True
     tight: bool = False  # true: the first step k <= d at which the stored trajectory already reaches the new goal
 
     def check(self, cfg: DictConfig) -> None:
@@ -97,10 +94,6 @@ class LBGD(HER):
     def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
         return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=True, tight=self.tight)
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
-        self.use_termination(algo.loss, env.terminated_key)
-        lower_bound(algo.loss, rb, alpha=self.alpha)
-        return {}
 
 
 @dataclass
@@ -116,8 +109,8 @@ class LBDRGD(LBGD):
         super().check(cfg)
         check_return_bound(self, cfg, self.alpha, self.allow_stochastic)
 
-    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
-        attach_return_to_go(rb, gamma, self.reward_floor, env)
+    def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo:
+        return make_return_to_go(gamma, self.reward_floor, env)
 
 
 @dataclass
@@ -160,6 +153,7 @@ class NStepLBDR(NStep):
 
     name: str = "nstep_lb_dr"
     alpha: float = knob(1.0, UNIT)
+    bounds_target: ClassVar[bool] = True
     reward_floor: Optional[float] = _REWARD_FLOOR
     allow_stochastic: bool = False
 
@@ -168,11 +162,6 @@ class NStepLBDR(NStep):
         super().check(cfg)
         check_return_bound(self, cfg, self.alpha, self.allow_stochastic)
 
-    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
-        super().add_transforms(rb, gamma, env)
-        attach_return_to_go(rb, gamma, self.reward_floor, env)  # on the n-step rows as stored
-
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
-        super().prepare_loss(algo, rb, gamma, env)
-        lower_bound(algo.loss, rb, alpha=self.alpha)
-        return {}
+    def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo:
+        return make_return_to_go(  # attached after the n-step transforms: of the rows as stored
+            gamma, self.reward_floor, env)

@@ -15,14 +15,14 @@ from torchrl.data.replay_buffers import Storage
 from torchrl.modules import ProbabilisticActor
 from torchrl.objectives import DQNLoss, LossModule, ValueEstimators
 
-from torchrl_lb import LOWER_BOUND_KEY
+from torchrl_lb import LOWER_BOUND_KEY, DiscountedReturnToGo
 from torchrl_lb.objectives.install import install_estimator
 from torchrl_lb.objectives.retrace import BEHAVIOUR_LOG_PROB_KEY, RetraceEstimator
 from torchrl_lb.objectives.tightening import OptimalityTighteningEstimator, value_bound_penalty
 from torchrl_lb.trainer.algorithms import Algorithm, stored_action
 from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, EnvConfig, algorithm_type
 from torchrl_lb.trainer.ranges import POSITIVE_INT, UNIT, Range, knob
-from torchrl_lb.trainer.methods.base import ExtraLoss, Method, attach_return_to_go, check_return_bound
+from torchrl_lb.trainer.methods.base import ExtraLoss, Method, check_return_bound, make_return_to_go
 
 __all__ = ["Sequences", "TDLambda", "Retrace", "OptTight", "QLB", "sequence_sampler",
            "recording_actor", "target_log_prob", "target_taken_value",
@@ -198,8 +198,8 @@ class QLB(Method):
         check_reads_critics(self.name, cfg.algo)
         check_return_bound(self, cfg, 1.0, self.allow_stochastic)
 
-    def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
-        attach_return_to_go(rb, gamma, self.reward_floor, env)
+    def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo:
+        return make_return_to_go(gamma, self.reward_floor, env)
 
     def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
