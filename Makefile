@@ -31,9 +31,10 @@ test: $(STAMP)
 fixtures: $(STAMP)
 	$(PY) benchmarks/record_runs.py
 
-# The linter (ruff, configured in pyproject.toml).
+# The linter and the formatter's check (ruff, configured in pyproject.toml); `ruff format .` formats.
 lint: $(STAMP)
 	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
 
 # The documentation site (mkdocs.yml), strictly: a broken link or a missing reference fails (not with --quiet,
 # which hides the warnings that strict mode counts).

@@ -3,6 +3,7 @@
 CI runs this from a clean venv holding only the built wheel: a plain DQN pipeline (TorchRL's ``DQNLoss`` and
 ``TensorDictReplayBuffer``) gets the bound made at write time and used in its TD target.
 """
+
 import sys
 
 import torch
@@ -18,8 +19,11 @@ GAMMA, STEPS, OBS, ACTIONS = 0.9, 5, 3, 2
 torch.manual_seed(0)
 
 rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100), batch_size=STEPS)
-loss = DQNLoss(QValueActor(nn.Linear(OBS, ACTIONS), in_keys=["observation"], action_space="one-hot"),
-               action_space="one-hot", delay_value=True)
+loss = DQNLoss(
+    QValueActor(nn.Linear(OBS, ACTIONS), in_keys=["observation"], action_space="one-hot"),
+    action_space="one-hot",
+    delay_value=True,
+)
 loss.make_value_estimator(gamma=GAMMA)
 HardUpdate(loss, value_network_update_interval=10)
 
@@ -29,13 +33,20 @@ lower_bound(loss, rb)
 # One episode of STEPS transitions with reward 1 per step, terminated at its last step.
 done = torch.zeros(STEPS, 1, dtype=torch.bool)
 done[-1] = True
-episode = TensorDict({
-    "observation": torch.randn(STEPS, OBS),
-    "action": nn.functional.one_hot(torch.randint(ACTIONS, (STEPS,)), ACTIONS),
-    "next": {"observation": torch.randn(STEPS, OBS), "reward": torch.ones(STEPS, 1),
-             "done": done, "terminated": done.clone()},
-    "collector": {"traj_ids": torch.zeros(STEPS, dtype=torch.int64)},
-}, batch_size=[STEPS])
+episode = TensorDict(
+    {
+        "observation": torch.randn(STEPS, OBS),
+        "action": nn.functional.one_hot(torch.randint(ACTIONS, (STEPS,)), ACTIONS),
+        "next": {
+            "observation": torch.randn(STEPS, OBS),
+            "reward": torch.ones(STEPS, 1),
+            "done": done,
+            "terminated": done.clone(),
+        },
+        "collector": {"traj_ids": torch.zeros(STEPS, dtype=torch.int64)},
+    },
+    batch_size=[STEPS],
+)
 rb.extend(episode)
 
 stored = rb.storage.get(slice(0, STEPS))

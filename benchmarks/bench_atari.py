@@ -6,6 +6,7 @@ bounded target), so the ratio is the method's overhead. Ratio = lb_dr / none fra
 
     python benchmarks/bench_atari.py [--repeats N] [--frames F] [overrides ...]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +36,7 @@ def bytes_per_transition() -> dict[str, int]:
     DiscountedReturnToGo(0.99, terminated_key=("next", END_OF_LIFE_KEY)).attach(rb)
     rb.extend(rollout)
     stored = rb.storage[:]
-    return {str(key): stored.get(key)[0].numel() * stored.get(key).element_size()
-            for key in stored.keys(True, True)}
+    return {str(key): stored.get(key)[0].numel() * stored.get(key).element_size() for key in stored.keys(True, True)}
 
 
 def main() -> None:
@@ -48,15 +48,28 @@ def main() -> None:
     sizes = bytes_per_transition()
     total = sum(sizes.values())
     print(f"bytes per stored transition: {total} ({', '.join(f'{k}: {v}' for k, v in sorted(sizes.items()))})")
-    print(f"1M transitions: {total * 1e6 / 2**30:.1f} GiB (a plain buffer storing both stacks: "
-          f"{(total + 4 * 84 * 84 - 84 * 84) * 1e6 / 2**30:.1f} GiB)")
-    common = ["experiment=atari_sac_cpu", "env=atari_breakout", "collector=single", "collector.num_envs=2",
-              f"total_frames={args.frames}", f"eval.every_frames={10 * args.frames}", "checkpoint.every_frames=0",
-              "progress_bar=false", "algo.init_random_frames=320", "env.clip_rewards=false", "eval.episodes=1",
-              "eval.max_steps=100", *args.overrides]
+    print(
+        f"1M transitions: {total * 1e6 / 2**30:.1f} GiB (a plain buffer storing both stacks: "
+        f"{(total + 4 * 84 * 84 - 84 * 84) * 1e6 / 2**30:.1f} GiB)"
+    )
+    common = [
+        "experiment=atari_sac_cpu",
+        "env=atari_breakout",
+        "collector=single",
+        "collector.num_envs=2",
+        f"total_frames={args.frames}",
+        f"eval.every_frames={10 * args.frames}",
+        "checkpoint.every_frames=0",
+        "progress_bar=false",
+        "algo.init_random_frames=320",
+        "env.clip_rewards=false",
+        "eval.episodes=1",
+        "eval.max_steps=100",
+        *args.overrides,
+    ]
     rates: dict[str, list[float]] = {"none": [], "lb_dr": []}
     for rep in range(args.repeats):
-        for method in (["none", "lb_dr"] if rep % 2 == 0 else ["lb_dr", "none"]):
+        for method in ["none", "lb_dr"] if rep % 2 == 0 else ["lb_dr", "none"]:
             torch.manual_seed(rep)
             with tempfile.TemporaryDirectory() as run_dir:
                 metrics = train(config(*common, f"method={method}", f"seed={rep}"), run_dir=run_dir)

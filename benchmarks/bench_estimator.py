@@ -9,6 +9,7 @@ batch, bound key included (the stock estimator ignores it), and start from the s
 The last rows time ``value_estimate`` alone on the DDPG batch: the lower-bounded estimator's, and the target
 clamp's (``ClippedTDEstimator``, the HER reference's ``clip_return``), against TorchRL's ``TD0Estimator``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,7 +41,8 @@ def ddpg_case(batch: int = 5000, obs: int = 31, act: int = 4):
 
     actor = TensorDictModule(
         nn.Sequential(MLP(in_features=obs, out_features=act, num_cells=[256, 256, 256]), nn.Tanh()),
-        ["observation"], ["action"],
+        ["observation"],
+        ["action"],
     )
     loss = DDPGLoss(actor, ValueOperator(Critic(), in_keys=["observation", "action"]))
     loss.make_value_estimator(gamma=0.98)
@@ -88,13 +90,24 @@ def _estimator_batch(batch: int = 5000) -> TensorDict:
 def discrete_sac_case(batch: int = 250, actions: int = 6):
     def trunk():  # Nature-DQN: 32x8s4, 64x4s2, 64x3s1, fc 512
         return nn.Sequential(
-            nn.Conv2d(4, 32, 8, 4), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 1),
-            nn.ReLU(), nn.Flatten(), nn.Linear(64 * 7 * 7, 512), nn.ReLU(), nn.Linear(512, actions),
+            nn.Conv2d(4, 32, 8, 4),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, 4, 2),
+            nn.ReLU(),
+            nn.Conv2d(64, 64, 3, 1),
+            nn.ReLU(),
+            nn.Flatten(),
+            nn.Linear(64 * 7 * 7, 512),
+            nn.ReLU(),
+            nn.Linear(512, actions),
         )
 
     actor = ProbabilisticActor(
-        TensorDictModule(trunk(), ["pixels"], ["logits"]), in_keys=["logits"], spec=OneHot(actions),
-        distribution_class=OneHotCategorical, return_log_prob=True,
+        TensorDictModule(trunk(), ["pixels"], ["logits"]),
+        in_keys=["logits"],
+        spec=OneHot(actions),
+        distribution_class=OneHotCategorical,
+        return_log_prob=True,
     )
     qvalue = ValueOperator(trunk(), in_keys=["pixels"], out_keys=["action_value"])
     loss = DiscreteSACLoss(actor, qvalue, action_space="one-hot", num_actions=actions)
@@ -138,9 +151,13 @@ def main(argv: list[str] | None = None) -> None:
         "| A/A control ratio |"
     )
     print("|---|---|---|---|---|")
-    cases = () if args.estimate_only else (
-        ("DDPG critic update, batch 5000, 3x256 MLP", ddpg_case, args.repeats),
-        ("discrete SAC update, batch 250, Nature-DQN conv", discrete_sac_case, max(5, args.repeats // 3)),
+    cases = (
+        ()
+        if args.estimate_only
+        else (
+            ("DDPG critic update, batch 5000, 3x256 MLP", ddpg_case, args.repeats),
+            ("discrete SAC update, batch 250, Nature-DQN conv", discrete_sac_case, max(5, args.repeats // 3)),
+        )
     )
     for name, case, repeats in cases:
         # Three identical losses built from one seed; the third is lower-bounded. "stock again" is an A/A
@@ -176,8 +193,10 @@ def main(argv: list[str] | None = None) -> None:
         },
         repeats=1000,
     )
-    for label, name in (("bounded", "value_estimate alone, batch 5000"),
-                        ("clamped", "value_estimate alone, clamped to [-50, 0] (ClippedTDEstimator), batch 5000")):
+    for label, name in (
+        ("bounded", "value_estimate alone, batch 5000"),
+        ("clamped", "value_estimate alone, clamped to [-50, 0] (ClippedTDEstimator), batch 5000"),
+    ):
         extra = statistics.median(times[label]) - statistics.median(times["stock"])
         print(
             f"| {name} | {statistics.median(times['stock']) * 1e6:.0f} us | "

@@ -4,6 +4,7 @@ in one process; each case is 40 updates (one collector batch's worth), ratio = r
 
     python benchmarks/bench_fetch_update.py [--repeats N] [--hidden 256,256]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,13 +27,15 @@ UPDATES = 40
 def make_case(hidden: str, reuse: bool):
     """An update closure over its own algorithm, buffer and optimiser, as the trainer's loop has them."""
     torch.manual_seed(0)
-    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_push", "method=her", "collector=single",
-                 f"algo.hidden=[{hidden}]")
+    cfg = config(
+        "experiment=fetch_ddpg_cpu", "env=fetch_push", "method=her", "collector=single", f"algo.hidden=[{hidden}]"
+    )
     make = env_factory(cfg.env)
     algo = build_algorithm(cfg.algo, make())
     method = make_method(cfg)
-    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
-                              cfg.env)
+    rb = method.replay_buffer(
+        make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma, cfg.env
+    )
     extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     penalty = extra["loss_action_l2"]
@@ -51,8 +54,10 @@ def main() -> None:
     cases = {"recomputed": make_case(args.hidden, reuse=False), "reused": make_case(args.hidden, reuse=True)}
     times = interleaved_times(cases, args.repeats)
     per_update = {name: 1000 * min(values) / UPDATES for name, values in times.items()}
-    print(f"hidden [{args.hidden}], {args.repeats} rounds of {UPDATES} updates: fastest ms/update "
-          f"{per_update}; reused / recomputed (median per round) {paired_ratio(times, 'reused', 'recomputed'):.3f}")
+    print(
+        f"hidden [{args.hidden}], {args.repeats} rounds of {UPDATES} updates: fastest ms/update "
+        f"{per_update}; reused / recomputed (median per round) {paired_ratio(times, 'reused', 'recomputed'):.3f}"
+    )
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ up: TorchRL 0.14.1's HERReplayBuffer raises on sampling once a full storage has 
 
     python benchmarks/bench_hindsight.py [--repeats N]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,14 +42,18 @@ def buffers() -> dict:
     her_reward = lambda td: fetch_reward(td["next", "achieved_goal"], td["desired_goal"]).unsqueeze(-1)  # noqa: E731
     return {
         "plain buffer (no relabelling)": TensorDictReplayBuffer(storage=storage(), batch_size=BATCH),
-        "TorchRL HERReplayBuffer": HERReplayBuffer(her_reward, her_ratio=0.8, storage=storage(), batch_size=BATCH,
-                                                   achieved_goal_key=("next", "achieved_goal")),
-        "HindsightReplayBuffer (HER)": HindsightReplayBuffer(fetch_reward, GAMMA, her_ratio=0.8, storage=storage(),
-                                                             batch_size=BATCH),
-        "HindsightReplayBuffer (lb-GD)": HindsightReplayBuffer(fetch_reward, GAMMA, her_ratio=0.8, goal_bound=True,
-                                                               storage=storage(), batch_size=BATCH),
+        "TorchRL HERReplayBuffer": HERReplayBuffer(
+            her_reward, her_ratio=0.8, storage=storage(), batch_size=BATCH, achieved_goal_key=("next", "achieved_goal")
+        ),
+        "HindsightReplayBuffer (HER)": HindsightReplayBuffer(
+            fetch_reward, GAMMA, her_ratio=0.8, storage=storage(), batch_size=BATCH
+        ),
+        "HindsightReplayBuffer (lb-GD)": HindsightReplayBuffer(
+            fetch_reward, GAMMA, her_ratio=0.8, goal_bound=True, storage=storage(), batch_size=BATCH
+        ),
         "HindsightReplayBuffer (lb-GD, tight)": HindsightReplayBuffer(
-            fetch_reward, GAMMA, her_ratio=0.8, goal_bound=True, tight=True, storage=storage(), batch_size=BATCH),
+            fetch_reward, GAMMA, her_ratio=0.8, goal_bound=True, tight=True, storage=storage(), batch_size=BATCH
+        ),
     }
 
 
@@ -82,8 +87,10 @@ def main() -> None:
     print(f"| case (extend [38, 50] + {SAMPLES} samples of {BATCH}, 200k stored) | vs TorchRL HER | vs plain |")
     print("|---|---|---|")
     for name in rbs:
-        print(f"| {name} | {paired_ratio(times, name, base):.2f} | "
-              f"{paired_ratio(times, name, 'plain buffer (no relabelling)'):.2f} |")
+        print(
+            f"| {name} | {paired_ratio(times, name, base):.2f} | "
+            f"{paired_ratio(times, name, 'plain buffer (no relabelling)'):.2f} |"
+        )
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ random-action steps alternate between the envs in one process. Ratio = Pioneer /
 
     python benchmarks/bench_pioneer.py [--rounds N] [--steps S]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,7 +42,7 @@ def main() -> None:
         env.reset(seed=seed)
         env.action_space.seed(seed)
     for round_ in range(args.rounds + 1):
-        names = list(envs)[round_ % 3:] + list(envs)[:round_ % 3]
+        names = list(envs)[round_ % 3 :] + list(envs)[: round_ % 3]
         for name in names:
             rate = steps_per_second(envs[name], args.steps, None)
             if round_:  # the first round warms up

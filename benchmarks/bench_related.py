@@ -7,6 +7,7 @@ For each task, every method gets the same collected frames (random actions) thro
 times K updates of every method, in a rotated order; the ratio of a method is its time over the baseline's in
 the same round, and the table gives the median over rounds (and the range). Ratio > 1: slower than ``none``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> None:
         ratios = {m: [] for m in methods}
         sample_ratios = {m: [] for m in methods}
         for rnd in range(args.rounds):
-            order = methods[rnd % len(methods):] + methods[:rnd % len(methods)]
+            order = methods[rnd % len(methods) :] + methods[: rnd % len(methods)]
             seconds = {m: time_updates(setups[m], args.updates) for m in order}
             sampling = {m: time_samples(setups[m], args.updates) for m in order}
             for m in methods:
@@ -103,8 +104,10 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---|---|")
         for m in methods:
             r = ratios[m]
-            print(f"| {m} | {statistics.median(r):.2f} | {min(r):.2f}-{max(r):.2f} | "
-                  f"{statistics.median(sample_ratios[m]):.2f} |")
+            print(
+                f"| {m} | {statistics.median(r):.2f} | {min(r):.2f}-{max(r):.2f} | "
+                f"{statistics.median(sample_ratios[m]):.2f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ work (same env, collector, buffer, DQN loss, updates and evaluation schedule), r
 
 Both report frames/s and updates/s over their training loop (set-up excluded). Ratio = trainer / minimal.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,10 +45,12 @@ def minimal_loop(cfg, method: str, log_dir: str) -> tuple[float, float]:
     env = make_env()
     actor = QValueActor(
         MLP(in_features=2, out_features=3, num_cells=list(algo.hidden), activation_class=nn.ReLU),
-        in_keys=["observation"], spec=env.action_spec,
+        in_keys=["observation"],
+        spec=env.action_spec,
     )
-    greedy = EGreedyModule(env.action_spec, eps_init=algo.eps_init, eps_end=algo.eps_end,
-                           annealing_num_steps=algo.eps_anneal_frames)
+    greedy = EGreedyModule(
+        env.action_spec, eps_init=algo.eps_init, eps_end=algo.eps_end, annealing_num_steps=algo.eps_anneal_frames
+    )
     loss = DQNLoss(actor, action_space=env.action_spec, delay_value=True, double_dqn=algo.double_dqn)
     loss.make_value_estimator(gamma=algo.gamma)
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(algo.buffer_size), batch_size=algo.batch_size)
@@ -56,8 +59,14 @@ def minimal_loop(cfg, method: str, log_dir: str) -> tuple[float, float]:
         lower_bound(loss, rb)
     updater = HardUpdate(loss, value_network_update_interval=algo.target_update_interval)
     optim = torch.optim.Adam(loss.parameters(), lr=algo.lr, eps=algo.adam_eps)
-    collector = Collector(make_env, TensorDictSequential(actor, greedy), frames_per_batch=algo.frames_per_batch,
-                          total_frames=cfg.total_frames, init_random_frames=algo.init_random_frames, device="cpu")
+    collector = Collector(
+        make_env,
+        TensorDictSequential(actor, greedy),
+        frames_per_batch=algo.frames_per_batch,
+        total_frames=cfg.total_frames,
+        init_random_frames=algo.init_random_frames,
+        device="cpu",
+    )
     collector.set_seed(cfg.seed)
     collector.reset()
     logger = CSVLogger("logs", log_dir=log_dir)
@@ -105,9 +114,17 @@ def main(argv: list[str] | None = None) -> None:
     print("| method | trainer frames/s | minimal frames/s | ratio (frames/s) | ratio (updates/s) |")
     print("|---|---|---|---|---|")
     for method in ("none", "lb_dr"):
-        cfg = config("env=mountaincar", "algo=dqn", f"method={method}", f"total_frames={args.frames}",
-                     "eval.every_frames=2000", "eval.episodes=2", "eval.max_steps=200", "checkpoint.every_frames=0",
-                     "progress_bar=false")
+        cfg = config(
+            "env=mountaincar",
+            "algo=dqn",
+            f"method={method}",
+            f"total_frames={args.frames}",
+            "eval.every_frames=2000",
+            "eval.episodes=2",
+            "eval.max_steps=200",
+            "checkpoint.every_frames=0",
+            "progress_bar=false",
+        )
         results = {"trainer": [], "minimal": []}
         with tempfile.TemporaryDirectory() as tmp:
             for rep in range(args.repeats):

@@ -9,6 +9,7 @@ one thread; ratio = case / stock per round, median.
     python benchmarks/bench_update_path.py [--repeats N] [--cases stock,no_vmap,compiled,compiled_update]
     python benchmarks/bench_update_path.py --profile   # where the stock update's time goes (PyTorch's profiler)
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,9 +36,16 @@ OVERRIDES = ("experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd"
 def without_vmap(algo, cfg, env):
     """The algorithm with its TD3Loss rebuilt, through TorchRL's constructor, with ``deactivate_vmap=True``."""
     stock = algo.loss
-    loss = TD3Loss(stock.actor_network, stock.qvalue_network, action_spec=env.action_spec, num_qvalue_nets=2,
-                   policy_noise=cfg.algo.policy_noise, noise_clip=cfg.algo.noise_clip,
-                   loss_function=cfg.algo.loss_function, deactivate_vmap=True)
+    loss = TD3Loss(
+        stock.actor_network,
+        stock.qvalue_network,
+        action_spec=env.action_spec,
+        num_qvalue_nets=2,
+        policy_noise=cfg.algo.policy_noise,
+        noise_clip=cfg.algo.noise_clip,
+        loss_function=cfg.algo.loss_function,
+        deactivate_vmap=True,
+    )
     loss.make_value_estimator(gamma=cfg.algo.gamma)
     return dataclasses.replace(algo, loss=loss, target_updater=SoftUpdate(loss, tau=cfg.algo.tau))
 
@@ -52,8 +60,9 @@ def make_case(name: str):
     if name == "no_vmap":
         algo = without_vmap(algo, cfg, env)
     method = make_method(cfg)
-    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
-                              cfg.env)
+    rb = method.replay_buffer(
+        make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma, cfg.env
+    )
     extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     fill_randomly(make, algo, method, rb)

@@ -9,6 +9,7 @@ episodes that span batches (which Reward2GoTransform cannot bound correctly).
 
     python benchmarks/bench_write_path.py [--repeats N]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -87,8 +88,11 @@ def main(argv: list[str] | None = None) -> None:
         "(transitions/s) | R2G adds | ours adds | ours / R2G added |"
     )
     print("|---|---|---|---|---|---|---|")
-    for shape in ((38, 50, 50, args.repeats, 200_000, 64), (30, 8, 200, args.repeats, 200_000, 256),
-                  (1000, 1000, 200, 3, 1_000_000, 2)):
+    for shape in (
+        (38, 50, 50, args.repeats, 200_000, 64),
+        (30, 8, 200, args.repeats, 200_000, 256),
+        (1000, 1000, 200, 3, 1_000_000, 2),
+    ):
         for row in measure(*shape):
             print(row, flush=True)
 

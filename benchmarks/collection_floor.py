@@ -8,6 +8,7 @@ printed, as ratios to the gymnasium step, since the machine's speed drifts): the
 ``GymWrapper`` around it; with the trainer's env transforms; the trainer's exploration policy alone (eager and
 compiled); both, as a loop of ``policy`` and ``step_and_maybe_reset``; and TorchRL's ``Collector`` per frame.
 """
+
 from __future__ import annotations
 
 import argparse

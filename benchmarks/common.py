@@ -1,4 +1,5 @@
 """Helpers shared by the benchmark scripts: synthetic collector batches and interleaved timing."""
+
 from __future__ import annotations
 
 import statistics
@@ -19,8 +20,18 @@ class EpisodeStream:
     last step of each batch (what ``Reward2GoTransform`` needs).
     """
 
-    def __init__(self, num_envs: int, steps: int, *, obs_dim: int = 31, act_dim: int = 4, mean_length: int = 50,
-                 truncation: float = 0.3, complete: bool = False, seed: int = 0) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        steps: int,
+        *,
+        obs_dim: int = 31,
+        act_dim: int = 4,
+        mean_length: int = 50,
+        truncation: float = 0.3,
+        complete: bool = False,
+        seed: int = 0,
+    ) -> None:
         self.num_envs, self.steps, self.obs_dim, self.act_dim = num_envs, steps, obs_dim, act_dim
         self.mean_length, self.truncation, self.complete = mean_length, truncation, complete
         self.gen = torch.Generator().manual_seed(seed)
@@ -80,14 +91,12 @@ def paired_ratio(times: dict[str, list[float]], numerator: str, denominator: str
     return statistics.median(a / b for a, b in zip(times[numerator], times[denominator]))
 
 
-def interleaved_times(
-    cases: dict[str, Callable[[], None]], repeats: int, warmup: int = 3
-) -> dict[str, list[float]]:
+def interleaved_times(cases: dict[str, Callable[[], None]], repeats: int, warmup: int = 3) -> dict[str, list[float]]:
     """Seconds of every call of each case after warm-up, cases run in rotating order."""
     names = list(cases)
     times: dict[str, list[float]] = {name: [] for name in names}
     for rep in range(warmup + repeats):
-        order = names[rep % len(names):] + names[: rep % len(names)]
+        order = names[rep % len(names) :] + names[: rep % len(names)]
         for name in order:
             start = time.perf_counter()
             cases[name]()
@@ -108,8 +117,9 @@ def fill_randomly(make_env: Callable, algo, method, rb, frames: int = 2000) -> N
     collector.shutdown()
 
 
-def update_steps(loss: Callable, algo, rb, extra: dict, optimizer: torch.optim.Optimizer,
-                 count: int, *, compile_update: bool = False) -> Callable[[], None]:
+def update_steps(
+    loss: Callable, algo, rb, extra: dict, optimizer: torch.optim.Optimizer, count: int, *, compile_update: bool = False
+) -> Callable[[], None]:
     """A closure doing ``count`` of the trainer's updates: sample, ``loss`` and the ``extra`` terms, backward,
     optimiser step; with ``compile_update``, all of each update but the sampling under ``torch.compile``."""
 

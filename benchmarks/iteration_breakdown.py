@@ -9,6 +9,7 @@ bundle runs it (``updates_per_batch`` updates per ``frames_per_batch`` frames, o
 With ``--compile`` the gradient step runs as ``compile.enabled=true`` runs it (forward, backward and optimiser
 are one graph then, so they are timed together), and the time it took to compile is printed apart.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -47,15 +48,23 @@ def breakdown(overrides: list[str], *, compiled: bool, batches: int, repeats: in
     spec_env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()
-    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
-                              cfg.env)
+    rb = method.replay_buffer(
+        make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma, cfg.env
+    )
     extra_losses = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     optimizer = torch.optim.Adam(algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     frames_per_batch = cfg.algo.frames_per_batch
     # The policy acts from the first frame (no random warm-up), as it does for most of a run.
-    collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=frames_per_batch,
-                               total_frames=frames_per_batch * (batches + 4), init_random_frames=0, seed=cfg.seed)
+    collector = make_collector(
+        cfg.collector,
+        cfg.env,
+        algo,
+        frames_per_batch=frames_per_batch,
+        total_frames=frames_per_batch * (batches + 4),
+        init_random_frames=0,
+        seed=cfg.seed,
+    )
     times = {"collection": 0.0, "writing": 0.0}
     batch_iter = iter(collector)
     try:
@@ -81,9 +90,9 @@ def breakdown(overrides: list[str], *, compiled: bool, batches: int, repeats: in
         step(batch, True)
         step(batch, False)
         out["compilation, s (once)"] = time.perf_counter() - start
-        out["gradient step (one graph)"] = 1e6 * updates_per_frame * per_call(
-            lambda: step(batch, True), repeats)
+        out["gradient step (one graph)"] = 1e6 * updates_per_frame * per_call(lambda: step(batch, True), repeats)
     else:
+
         def forward():
             losses = algo.loss(batch)
             for name, term in extra_losses.items():
@@ -105,8 +114,12 @@ def breakdown(overrides: list[str], *, compiled: bool, batches: int, repeats: in
         forward_backward()
         out["optimiser"] = 1e6 * updates_per_frame * per_call(optimise, repeats)
     if algo.target_updater is not None:
-        out["target update"] = 1e6 * updates_per_frame / cfg.algo.target_update_every * per_call(
-            algo.target_updater.step, max(10, repeats // 10))
+        out["target update"] = (
+            1e6
+            * updates_per_frame
+            / cfg.algo.target_update_every
+            * per_call(algo.target_updater.step, max(10, repeats // 10))
+        )
 
     def readout():  # the once-per-batch metrics of train.py's update(report=True)
         float(algo.q_value(batch).mean())
@@ -125,8 +138,12 @@ def main() -> None:
     parser.add_argument("--batches", type=int, default=8, help="collector batches to time")
     parser.add_argument("--repeats", type=int, default=200, help="calls per timed part")
     args = parser.parse_args()
-    parts = breakdown([f"experiment={args.experiment}", *args.overrides], compiled=args.compile,
-                      batches=args.batches, repeats=args.repeats)
+    parts = breakdown(
+        [f"experiment={args.experiment}", *args.overrides],
+        compiled=args.compile,
+        batches=args.batches,
+        repeats=args.repeats,
+    )
     total = sum(value for key, value in parts.items() if not key.endswith("(once)"))
     label = "compiled" if args.compile else "eager"
     print(f"| {args.experiment} {' '.join(args.overrides)} ({label}) | us per frame | share |")

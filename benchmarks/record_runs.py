@@ -10,6 +10,7 @@ resolved). ``tests/test_same_logs.py`` runs and composes the same and compares e
 run or a bundle on purpose re-records them, and its diff of ``tests/data/`` is reviewed with the change: the
 fixtures' history is git's, not a table in the test.
 """
+
 from __future__ import annotations
 
 import json
@@ -24,9 +25,19 @@ LOGS_FIXTURE = ROOT / "tests" / "data" / "fixed_seed_logs.json"
 CONFIGS_FIXTURE = ROOT / "tests" / "data" / "composed_configs.json"
 
 #: A few hundred frames each: collect, store, update and evaluate a few times.
-SHORT = ["total_frames=600", "algo.frames_per_batch=100", "algo.init_random_frames=200", "algo.updates_per_batch=3",
-         "algo.batch_size=32", "eval.every_frames=300", "eval.episodes=1", "eval.max_steps=60", "progress_bar=false",
-         "num_threads=1", "seed=5"]
+SHORT = [
+    "total_frames=600",
+    "algo.frames_per_batch=100",
+    "algo.init_random_frames=200",
+    "algo.updates_per_batch=3",
+    "algo.batch_size=32",
+    "eval.every_frames=300",
+    "eval.episodes=1",
+    "eval.max_steps=60",
+    "progress_bar=false",
+    "num_threads=1",
+    "seed=5",
+]
 
 #: fetch_ddpg_cpu as it was when the Fetch cases were recorded (issue 15 moved it to a 1M buffer, Adam eps 1e-7 and
 #: 40 updates per batch, which SHORT overrides anyway).
@@ -36,8 +47,13 @@ FETCH_CPU_AS_RECORDED = ["algo.buffer_size=200000", "algo.adam_eps=1e-8", "algo.
 CASES: dict[str, list[str]] = {
     "dqn_none": ["env=cartpole", "algo=dqn", "method=none"],
     "dqn_lb_dr_checkpointed": ["env=cartpole", "algo=dqn", "method=lb_dr", "checkpoint.every_frames=300"],
-    "dqn_lb_dr_checkpointed_resetting": ["env=cartpole", "algo=dqn", "method=lb_dr", "checkpoint.every_frames=300",
-                                         "checkpoint.reset_envs=true"],
+    "dqn_lb_dr_checkpointed_resetting": [
+        "env=cartpole",
+        "algo=dqn",
+        "method=lb_dr",
+        "checkpoint.every_frames=300",
+        "checkpoint.reset_envs=true",
+    ],
     "dqn_nstep_lb_dr": ["env=cartpole", "algo=dqn", "method=nstep_lb_dr"],
     "dqn_td_lambda": ["env=cartpole", "algo=dqn", "method=td_lambda"],
     "dqn_retrace": ["env=cartpole", "algo=dqn", "method=retrace"],
@@ -46,10 +62,20 @@ CASES: dict[str, list[str]] = {
     "discrete_sac_lb_dr": ["env=cartpole", "algo=discrete_sac", "method=lb_dr"],
     "sac_retrace": ["env=pendulum", "algo=sac", "method=retrace"],
     "td3_lb_dr": ["env=pendulum", "algo=td3", "method=lb_dr"],
-    "ddpg_her_fetch_reach": ["experiment=fetch_ddpg_cpu", *FETCH_CPU_AS_RECORDED, "env=fetch_reach", "method=her",
-                             "collector=single"],
-    "ddpg_lb_dr_gd_fetch_push": ["experiment=fetch_ddpg_cpu", *FETCH_CPU_AS_RECORDED, "env=fetch_push",
-                                 "method=lb_dr_gd", "collector=single"],
+    "ddpg_her_fetch_reach": [
+        "experiment=fetch_ddpg_cpu",
+        *FETCH_CPU_AS_RECORDED,
+        "env=fetch_reach",
+        "method=her",
+        "collector=single",
+    ],
+    "ddpg_lb_dr_gd_fetch_push": [
+        "experiment=fetch_ddpg_cpu",
+        *FETCH_CPU_AS_RECORDED,
+        "env=fetch_push",
+        "method=lb_dr_gd",
+        "collector=single",
+    ],
 }
 
 
@@ -62,8 +88,13 @@ def logged_series(run_dir: Path) -> dict[str, str]:
 
 def run_case(name: str, out_dir: Path) -> dict[str, str]:
     """Runs case ``name`` through the command line into ``out_dir``; returns its logged series."""
-    command = [sys.executable, str(ROOT / "sota-implementations" / "train.py"), *CASES[name], *SHORT,
-               f"hydra.run.dir={out_dir}"]
+    command = [
+        sys.executable,
+        str(ROOT / "sota-implementations" / "train.py"),
+        *CASES[name],
+        *SHORT,
+        f"hydra.run.dir={out_dir}",
+    ]
     # PyTorch's AVX2 kernels, as tests/conftest.py pins them: its AVX-512 kernels round some ops differently
     env = {**os.environ, "ATEN_CPU_CAPABILITY": os.environ.get("ATEN_CPU_CAPABILITY", "avx2")}
     subprocess.run(command, check=True, cwd=ROOT, capture_output=True, env=env)

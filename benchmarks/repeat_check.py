@@ -12,6 +12,7 @@ leave a config's logs as they were?
 The overrides come after a short default budget (``SHORT``), so any of its keys can be overridden. Exit status 1
 when the two runs differ.
 """
+
 from __future__ import annotations
 
 import os
@@ -25,16 +26,28 @@ import record_runs  # (benchmarks/, the script's own directory)
 ROOT = Path(__file__).resolve().parents[1]
 
 #: 1.5k frames: collect, store, update (3 per batch) and evaluate a few times, with two checkpoints.
-SHORT = ["total_frames=1500", "algo.frames_per_batch=100", "algo.init_random_frames=200", "algo.updates_per_batch=3",
-         "algo.batch_size=32", "eval.every_frames=500", "eval.episodes=1", "eval.max_steps=50",
-         "checkpoint.every_frames=500", "progress_bar=false", "num_threads=1"]
+SHORT = [
+    "total_frames=1500",
+    "algo.frames_per_batch=100",
+    "algo.init_random_frames=200",
+    "algo.updates_per_batch=3",
+    "algo.batch_size=32",
+    "eval.every_frames=500",
+    "eval.episodes=1",
+    "eval.max_steps=50",
+    "checkpoint.every_frames=500",
+    "progress_bar=false",
+    "num_threads=1",
+]
 
 
 def logged_series(run_dir: Path) -> dict[str, dict[int, str]]:
     """Every CSV series a run logged but ``perf/`` (``record_runs.logged_series``), as ``{name: {step: value as
     written}}``."""
-    return {name[:-len(".csv")]: dict((int(step), value) for step, value in (line.split(",") for line in text.split()))
-            for name, text in record_runs.logged_series(run_dir).items()}
+    return {
+        name[: -len(".csv")]: dict((int(step), value) for step, value in (line.split(",") for line in text.split()))
+        for name, text in record_runs.logged_series(run_dir).items()
+    }
 
 
 def differences(first: dict[str, dict[int, str]], second: dict[str, dict[int, str]]) -> dict[str, list[int]]:
@@ -57,8 +70,19 @@ def main(args: list[str]) -> int:
         for k, tree in enumerate(trees):
             run_dir = Path(tmp) / str(k)
             env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])}
-            subprocess.run([sys.executable, str(tree / "sota-implementations" / "train.py"), *SHORT, *args,
-                            f"hydra.run.dir={run_dir}"], check=True, cwd=tree, env=env, stdout=subprocess.DEVNULL)
+            subprocess.run(
+                [
+                    sys.executable,
+                    str(tree / "sota-implementations" / "train.py"),
+                    *SHORT,
+                    *args,
+                    f"hydra.run.dir={run_dir}",
+                ],
+                check=True,
+                cwd=tree,
+                env=env,
+                stdout=subprocess.DEVNULL,
+            )
             logs.append(logged_series(run_dir))
     diff = differences(*logs)
     for name, steps in diff.items():

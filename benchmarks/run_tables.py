@@ -10,6 +10,7 @@ are means of those interval means).
     python benchmarks/run_tables.py docs/results/pioneer_push_cpu/runs/PioneerPush_her_seed1 \\
         multirun/i15_pioneer/PioneerPush_lb_gd_seed2 --frames 100000,200000,300000,400000,500000,600000
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,8 +45,15 @@ def _cell(value: float | None, fmt: str) -> str:
     return "" if value is None else format(value, fmt)
 
 
-def tables(run_dirs: list[Path], frames: list[int], *, metric: str, diagnostics: list[str], window: int,
-           values: tuple[str, ...] = ()) -> str:
+def tables(
+    run_dirs: list[Path],
+    frames: list[int],
+    *,
+    metric: str,
+    diagnostics: list[str],
+    window: int,
+    values: tuple[str, ...] = (),
+) -> str:
     """The markdown tables, one row per run (named by its directory): the metric at ``frames``, each diagnostic
     (a share, in %) and each of ``values`` (as logged, e.g. ``train/return``) as window means, the learned value."""
     head = lambda first, cols: f"| {first} | " + " | ".join(cols) + " |\n|" + "---|" * (len(cols) + 1) + "\n"
@@ -54,27 +62,38 @@ def tables(run_dirs: list[Path], frames: list[int], *, metric: str, diagnostics:
     for run in run_dirs:
         series = read_scalar(run, metric)
         mean = sum(series.values()) / len(series) if series else None
-        out += f"| {run.name} | " + " | ".join(_cell(at_or_before(series, k), ".2f") for k in frames) + \
-            f" | {_cell(mean, '.3f')} ({len(series)}) |\n"
+        out += (
+            f"| {run.name} | "
+            + " | ".join(_cell(at_or_before(series, k), ".2f") for k in frames)
+            + f" | {_cell(mean, '.3f')} ({len(series)}) |\n"
+        )
     last = max(frames)
     edges = list(range(0, last + 1, window))
     for name in diagnostics:
-        out += "\n" + head(f"{name}, mean per {window // 1000}k frames (%)",
-                           [f"{a // 1000}-{b // 1000}k" for a, b in zip(edges, edges[1:])])
+        out += "\n" + head(
+            f"{name}, mean per {window // 1000}k frames (%)",
+            [f"{a // 1000}-{b // 1000}k" for a, b in zip(edges, edges[1:])],
+        )
         for run in run_dirs:
             series = read_scalar(run, name)
             if series:
                 cells = (window_mean(series, a, b) for a, b in zip(edges, edges[1:]))
-                out += f"| {run.name} | " + " | ".join(_cell(c if c is None else 100 * c, ".2f") for c in cells) + \
-                    " |\n"
+                out += (
+                    f"| {run.name} | " + " | ".join(_cell(c if c is None else 100 * c, ".2f") for c in cells) + " |\n"
+                )
     for name in values:
-        out += "\n" + head(f"{name}, mean per {window // 1000}k frames", [f"{a // 1000}-{b // 1000}k"
-                                                                        for a, b in zip(edges, edges[1:])])
+        out += "\n" + head(
+            f"{name}, mean per {window // 1000}k frames",
+            [f"{a // 1000}-{b // 1000}k" for a, b in zip(edges, edges[1:])],
+        )
         for run in run_dirs:
             series = read_scalar(run, name)
             if series:
-                out += f"| {run.name} | " + " | ".join(_cell(window_mean(series, a, b), ".2f")
-                                                      for a, b in zip(edges, edges[1:])) + " |\n"
+                out += (
+                    f"| {run.name} | "
+                    + " | ".join(_cell(window_mean(series, a, b), ".2f") for a, b in zip(edges, edges[1:]))
+                    + " |\n"
+                )
     out += "\n" + head("learned value (train/q_value)", names)
     for run in run_dirs:
         series = read_scalar(run, "train/q_value")
@@ -85,18 +104,35 @@ def tables(run_dirs: list[Path], frames: list[int], *, metric: str, diagnostics:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("run_dirs", type=Path, nargs="+")
-    parser.add_argument("--frames", default="100000,200000,300000,400000,500000,600000",
-                        help="comma-separated frames for the eval and learned-value columns")
+    parser.add_argument(
+        "--frames",
+        default="100000,200000,300000,400000,500000,600000",
+        help="comma-separated frames for the eval and learned-value columns",
+    )
     parser.add_argument("--metric", default="eval/success_rate")
-    parser.add_argument("--diagnostics", default="lower_bound/frac_goal_bound_higher,"
-                                                 "lower_bound/frac_return_bound_higher")
+    parser.add_argument(
+        "--diagnostics", default="lower_bound/frac_goal_bound_higher,lower_bound/frac_return_bound_higher"
+    )
     parser.add_argument("--window", type=int, default=100000, help="frames per diagnostic window")
-    parser.add_argument("--values", default="", help="comma-separated series shown as logged (not as %%), as window "
-                                                     "means: e.g. train/return,lower_bound/mean_bound")
+    parser.add_argument(
+        "--values",
+        default="",
+        help="comma-separated series shown as logged (not as %%), as window "
+        "means: e.g. train/return,lower_bound/mean_bound",
+    )
     args = parser.parse_args(argv)
     frames = [int(k) for k in args.frames.split(",")]
-    print(tables(args.run_dirs, frames, metric=args.metric, diagnostics=args.diagnostics.split(","),
-                 window=args.window, values=tuple(v for v in args.values.split(",") if v)), end="")
+    print(
+        tables(
+            args.run_dirs,
+            frames,
+            metric=args.metric,
+            diagnostics=args.diagnostics.split(","),
+            window=args.window,
+            values=tuple(v for v in args.values.split(",") if v),
+        ),
+        end="",
+    )
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ series except wall-clock rates.
 ``--round-to-nearest`` narrows the float64 bounds to float32 by rounding to nearest, as before issue 13, instead
 of toward -inf, to tell that deliberate change apart from everything else.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,11 +27,30 @@ from record_runs import FETCH_CPU_AS_RECORDED  # (benchmarks/, the script's own 
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = {
-    "cartpole_lb_dr": ["env=cartpole", "algo=dqn", "method=lb_dr", "total_frames=3000", "checkpoint.every_frames=1000",
-                       "eval.every_frames=1000", "eval.episodes=2", "progress_bar=false", "seed=3"],
-    "fetch_push_lb_dr_gd": ["experiment=fetch_ddpg_cpu", *FETCH_CPU_AS_RECORDED, "env=fetch_push", "method=lb_dr_gd", "total_frames=1500",
-                            "checkpoint.every_frames=500", "eval.every_frames=500", "eval.episodes=2",
-                            "progress_bar=false", "seed=3", "collector=single"],
+    "cartpole_lb_dr": [
+        "env=cartpole",
+        "algo=dqn",
+        "method=lb_dr",
+        "total_frames=3000",
+        "checkpoint.every_frames=1000",
+        "eval.every_frames=1000",
+        "eval.episodes=2",
+        "progress_bar=false",
+        "seed=3",
+    ],
+    "fetch_push_lb_dr_gd": [
+        "experiment=fetch_ddpg_cpu",
+        *FETCH_CPU_AS_RECORDED,
+        "env=fetch_push",
+        "method=lb_dr_gd",
+        "total_frames=1500",
+        "checkpoint.every_frames=500",
+        "eval.every_frames=500",
+        "eval.episodes=2",
+        "progress_bar=false",
+        "seed=3",
+        "collector=single",
+    ],
 }
 
 
@@ -50,8 +70,11 @@ def record(out: Path, round_to_nearest: bool) -> None:
             run_dir = Path(tmp) / name
             train(config(*overrides), run_dir=run_dir)
             scalars = run_dir / "logs" / "scalars"
-            logged[name] = {str(p.relative_to(scalars)): p.read_text() for p in sorted(scalars.rglob("*.csv"))
-                            if not str(p.relative_to(scalars)).startswith("perf")}
+            logged[name] = {
+                str(p.relative_to(scalars)): p.read_text()
+                for p in sorted(scalars.rglob("*.csv"))
+                if not str(p.relative_to(scalars)).startswith("perf")
+            }
     out.write_text(json.dumps(logged, indent=1, sort_keys=True))
 
 
@@ -69,8 +92,10 @@ def compare(first: Path, second: Path) -> bool:
                     largest = max(largest, abs(fx - fy) / max(abs(fx), 1e-12))
         identical = a[name] == b[name]
         same &= identical
-        print(f"{name}: {len(a[name])} series, {rows} values: " + (
-            "identical" if identical else f"{differing} values differ, largest relative difference {largest:.1e}"))
+        print(
+            f"{name}: {len(a[name])} series, {rows} values: "
+            + ("identical" if identical else f"{differing} values differ, largest relative difference {largest:.1e}")
+        )
     return same
 
 

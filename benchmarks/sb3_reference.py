@@ -14,6 +14,7 @@ Prints ``{"env", "seed", "curve": [[step, mean eval return], ...], "seconds"}``.
 of steps, it only times training (no evaluation) and prints ``{"env", "seed", "steps", "train_seconds",
 "frames_per_s"}``: the throughput side of the comparison (`benchmarks/throughput_vs_sb3.sh`).
 """
+
 import importlib
 import json
 import sys
@@ -29,31 +30,104 @@ from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 torch.set_num_threads(1)  # as this project's runs two at a time on 2 cores
 
 ZOO = {
-    "CartPole-v1": dict(algo=DQN, total=50_000, every=2560, kw=dict(
-        learning_rate=2.3e-3, batch_size=64, buffer_size=100_000, learning_starts=1000, gamma=0.99,
-        target_update_interval=10, train_freq=256, gradient_steps=128, exploration_fraction=0.16,
-        exploration_final_eps=0.04, policy_kwargs=dict(net_arch=[256, 256]))),
-    "Acrobot-v1": dict(algo=DQN, total=100_000, every=5000, kw=dict(
-        learning_rate=6.3e-4, batch_size=128, buffer_size=50_000, learning_starts=0, gamma=0.99,
-        target_update_interval=250, train_freq=4, gradient_steps=-1, exploration_fraction=0.12,
-        exploration_final_eps=0.1, policy_kwargs=dict(net_arch=[256, 256]))),
-    "MountainCar-v0": dict(algo=DQN, total=120_000, every=8000, kw=dict(
-        learning_rate=4e-3, batch_size=128, buffer_size=10_000, learning_starts=1000, gamma=0.98,
-        target_update_interval=600, train_freq=16, gradient_steps=8, exploration_fraction=0.2,
-        exploration_final_eps=0.07, policy_kwargs=dict(net_arch=[256, 256]))),
+    "CartPole-v1": dict(
+        algo=DQN,
+        total=50_000,
+        every=2560,
+        kw=dict(
+            learning_rate=2.3e-3,
+            batch_size=64,
+            buffer_size=100_000,
+            learning_starts=1000,
+            gamma=0.99,
+            target_update_interval=10,
+            train_freq=256,
+            gradient_steps=128,
+            exploration_fraction=0.16,
+            exploration_final_eps=0.04,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
+    "Acrobot-v1": dict(
+        algo=DQN,
+        total=100_000,
+        every=5000,
+        kw=dict(
+            learning_rate=6.3e-4,
+            batch_size=128,
+            buffer_size=50_000,
+            learning_starts=0,
+            gamma=0.99,
+            target_update_interval=250,
+            train_freq=4,
+            gradient_steps=-1,
+            exploration_fraction=0.12,
+            exploration_final_eps=0.1,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
+    "MountainCar-v0": dict(
+        algo=DQN,
+        total=120_000,
+        every=8000,
+        kw=dict(
+            learning_rate=4e-3,
+            batch_size=128,
+            buffer_size=10_000,
+            learning_starts=1000,
+            gamma=0.98,
+            target_update_interval=600,
+            train_freq=16,
+            gradient_steps=8,
+            exploration_fraction=0.2,
+            exploration_final_eps=0.07,
+            policy_kwargs=dict(net_arch=[256, 256]),
+        ),
+    ),
     # The zoo's TD3 entry sets only the budget and the noise; the rest is SB3's TD3 defaults (lr 1e-3, batch 256,
     # [400, 300], one update per step, policy delay 2, target-policy noise 0.2).
-    "MountainCarContinuous-v0": dict(algo=TD3, total=300_000, every=5000, kw=dict(
-        action_noise=OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=0.5 * np.ones(1)))),
-    "SAC:MountainCarContinuous-v0": dict(algo=SAC, total=50_000, every=5000, kw=dict(
-        learning_rate=3e-4, buffer_size=50_000, batch_size=512, ent_coef=0.1, train_freq=32, gradient_steps=32,
-        gamma=0.9999, tau=0.01, learning_starts=0, use_sde=True,
-        policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64]))),
+    "MountainCarContinuous-v0": dict(
+        algo=TD3,
+        total=300_000,
+        every=5000,
+        kw=dict(action_noise=OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=0.5 * np.ones(1))),
+    ),
+    "SAC:MountainCarContinuous-v0": dict(
+        algo=SAC,
+        total=50_000,
+        every=5000,
+        kw=dict(
+            learning_rate=3e-4,
+            buffer_size=50_000,
+            batch_size=512,
+            ent_coef=0.1,
+            train_freq=32,
+            gradient_steps=32,
+            gamma=0.9999,
+            tau=0.01,
+            learning_starts=0,
+            use_sde=True,
+            policy_kwargs=dict(log_std_init=-3.67, net_arch=[64, 64]),
+        ),
+    ),
     # SB3-contrib's CrossQ with the zoo's crossq.yml entry; its defaults: batch 256, learned entropy weight from 1.0,
     # Adam betas (0.5, 0.999), Batch Renorm momentum 0.01, eps 1e-3, warm-up 100k (actor and critics).
-    "CrossQ:MountainCarContinuous-v0": dict(algo="sb3_contrib.CrossQ", total=50_000, every=5000, kw=dict(
-        learning_rate=7e-4, buffer_size=50_000, train_freq=32, gradient_steps=32, gamma=0.9999, learning_starts=100,
-        use_sde=True, policy_delay=2, policy_kwargs=dict(use_expln=True, log_std_init=-1, net_arch=[64, 64]))),
+    "CrossQ:MountainCarContinuous-v0": dict(
+        algo="sb3_contrib.CrossQ",
+        total=50_000,
+        every=5000,
+        kw=dict(
+            learning_rate=7e-4,
+            buffer_size=50_000,
+            train_freq=32,
+            gradient_steps=32,
+            gamma=0.9999,
+            learning_starts=100,
+            use_sde=True,
+            policy_delay=2,
+            policy_kwargs=dict(use_expln=True, log_std_init=-1, net_arch=[64, 64]),
+        ),
+    ),
 }
 
 
@@ -109,8 +183,11 @@ def throughput(env_id: str, seed: int, steps: int) -> None:
     start = time.perf_counter()
     model.learn(steps)
     seconds = time.perf_counter() - start
-    print(json.dumps({"env": env_id, "seed": seed, "steps": steps, "train_seconds": seconds,
-                      "frames_per_s": steps / seconds}))
+    print(
+        json.dumps(
+            {"env": env_id, "seed": seed, "steps": steps, "train_seconds": seconds, "frames_per_s": steps / seconds}
+        )
+    )
 
 
 if __name__ == "__main__":

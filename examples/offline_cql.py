@@ -5,6 +5,7 @@ buffer's DiscountedReturnToGo computes the discounted return-to-go f of every tr
 episode as the dataset is written, and lower_bound(loss, rb) makes CQL's TD target max(f, y). Training never
 steps the env again (it only evaluates the greedy policy). Without the two marked lines: plain discrete CQL.
 """
+
 import argparse
 
 import torch
@@ -60,8 +61,9 @@ if not args.no_bound:
     DiscountedReturnToGo(gamma=GAMMA).attach(rb)  # lower bounding, line 1 of 2: store f, the return-to-go
 rb.extend(dataset)
 
-actor = QValueActor(MLP(in_features=4, out_features=2, num_cells=[256, 256]), in_keys=["observation"],
-                    spec=env.action_spec)
+actor = QValueActor(
+    MLP(in_features=4, out_features=2, num_cells=[256, 256]), in_keys=["observation"], spec=env.action_spec
+)
 loss = DiscreteCQLLoss(actor, action_space=env.action_spec, loss_function="smooth_l1", delay_value=True)
 loss.make_value_estimator(gamma=GAMMA)
 if not args.no_bound:
@@ -81,12 +83,16 @@ for update in range(1, args.updates + 1):
     if update % EVAL_EVERY == 0 or update == args.updates:
         with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):  # 3 greedy episodes
             eval_return = sum(eval_env.rollout(500, actor)["next", "reward"].sum().item() for _ in range(3)) / 3
-        print(f"updates {update:6d}  loss_qvalue {out['loss_qvalue'].item():7.3f}  eval return {eval_return:5.1f}",
-              flush=True)
+        print(
+            f"updates {update:6d}  loss_qvalue {out['loss_qvalue'].item():7.3f}  eval return {eval_return:5.1f}",
+            flush=True,
+        )
 
 # f of each stored transition: -inf (no bound) where its episode was cut by the end of collection or a time limit
 bounds = rb.storage.get(slice(0, len(rb))).get(LOWER_BOUND_KEY, torch.full((len(rb), 1), -torch.inf))
 print(f"dataset: {len(rb)} transitions, {int(dataset['next', 'terminated'].sum())} terminated episodes")
-print(f"lower bound: {type(loss.value_estimator).__name__}, finite bounds {int(bounds.isfinite().sum())}/{len(rb)}"
-      f" (max {bounds.max().item():.2f}), targets raised {raised / args.updates:.1%}")
+print(
+    f"lower bound: {type(loss.value_estimator).__name__}, finite bounds {int(bounds.isfinite().sum())}/{len(rb)}"
+    f" (max {bounds.max().item():.2f}), targets raised {raised / args.updates:.1%}"
+)
 print(f"final eval return: {eval_return:.1f}")

@@ -3,14 +3,23 @@
 The loop is the one of TorchRL's sota-implementations DQN. The two lines store, in the replay buffer, the
 discounted return-to-go f of every episode that terminates, and make DQNLoss's TD target max(f, y).
 """
+
 import argparse
 
 import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs import (Compose, ExplorationType, GymEnv, InitTracker, RewardSum, StepCounter, TransformedEnv,
-                          set_exploration_type)
+from torchrl.envs import (
+    Compose,
+    ExplorationType,
+    GymEnv,
+    InitTracker,
+    RewardSum,
+    StepCounter,
+    TransformedEnv,
+    set_exploration_type,
+)
 from torchrl.modules import MLP, EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 
@@ -34,11 +43,17 @@ def make_env(seed):
 
 
 env, eval_env = make_env(args.seed), make_env(args.seed + 1_000)
-actor = QValueActor(MLP(in_features=4, out_features=2, num_cells=[256, 256]), in_keys=["observation"],
-                    spec=env.action_spec)
+actor = QValueActor(
+    MLP(in_features=4, out_features=2, num_cells=[256, 256]), in_keys=["observation"], spec=env.action_spec
+)
 greedy = EGreedyModule(env.action_spec, eps_init=1.0, eps_end=0.04, annealing_num_steps=8_000)
-collector = Collector(env, TensorDictSequential(actor, greedy), frames_per_batch=FRAMES_PER_BATCH,
-                      total_frames=args.frames, init_random_frames=args.random_frames)
+collector = Collector(
+    env,
+    TensorDictSequential(actor, greedy),
+    frames_per_batch=FRAMES_PER_BATCH,
+    total_frames=args.frames,
+    init_random_frames=args.random_frames,
+)
 rb = TensorDictReplayBuffer(storage=LazyTensorStorage(100_000), batch_size=BATCH_SIZE)
 loss = DQNLoss(actor, action_space=env.action_spec, loss_function="smooth_l1", delay_value=True)
 loss.make_value_estimator(gamma=GAMMA)
@@ -69,12 +84,17 @@ for i, data in enumerate(collector):
             eval_return = sum(eval_env.rollout(500, actor)["next", "reward"].sum().item() for _ in range(3)) / 3
         done = data["next", "done"]
         train_return = data["next", "episode_reward"][done].mean().item() if done.any() else float("nan")
-        print(f"frames {frames:6d}  train return {train_return:5.1f}  eval return {eval_return:5.1f}  "
-              f"eps {greedy.eps.item():.2f}", flush=True)
+        print(
+            f"frames {frames:6d}  train return {train_return:5.1f}  eval return {eval_return:5.1f}  "
+            f"eps {greedy.eps.item():.2f}",
+            flush=True,
+        )
 collector.shutdown()
 
 # f of each stored transition: -inf (no bound) until its episode terminates, and without line 1
 bounds = rb.storage.get(slice(0, len(rb))).get(LOWER_BOUND_KEY, torch.full((len(rb), 1), -torch.inf))
-print(f"lower bound: {type(loss.value_estimator).__name__}, finite bounds {int(bounds.isfinite().sum())}/{len(rb)}"
-      f" (max {bounds.max().item():.2f}), targets raised {float(raised) / max(updates, 1):.1%}")
+print(
+    f"lower bound: {type(loss.value_estimator).__name__}, finite bounds {int(bounds.isfinite().sum())}/{len(rb)}"
+    f" (max {bounds.max().item():.2f}), targets raised {float(raised) / max(updates, 1):.1%}"
+)
 print(f"final eval return: {eval_return:.1f}")

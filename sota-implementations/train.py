@@ -9,6 +9,7 @@ One loop serves every algorithm (``algo=``: TorchRL's DQN, discrete SAC, DDPG, T
 discounted return-to-go with each transition and bounds the loss's TD target by it; see
 ``torchrl_lb.trainer.methods``). Its config schema is ``torchrl_lb.trainer.config``.
 """
+
 from __future__ import annotations
 
 import time
@@ -75,8 +76,9 @@ def main(cfg: DictConfig) -> dict[str, float]:
     algo = build_algorithm(cfg.algo, spec_env)
     spec_env.close()
     loss = algo.loss
-    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
-                              cfg.env)
+    rb = method.replay_buffer(
+        make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma, cfg.env
+    )
     extra_losses = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     # The two lines of value target lower bounding, for the methods that bound by the return (lb_dr, nstep_lb_dr,
     # lb_dr_gd; q_lb stores it for its penalty) and the target (the lb_* methods; lb_gd's goal bound is made by
@@ -89,10 +91,15 @@ def main(cfg: DictConfig) -> dict[str, float]:
     optimizer = make_optimizer(cfg.algo, loss.parameters())
 
     # Checkpoints: TorchRL's torchrl.checkpoint, every file digested; a resumed run loads the latest.
-    counters = {"frames": 0, "updates": 0, "next_eval": cfg.eval.every_frames,
-                "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1}
-    checkpoint = VerifiedCheckpoint(loss=algo.loss, exploration=algo.exploration_policy, optimizer=optimizer,
-                                    buffer=rb, counters=counters)  # the counters dict is restored in place
+    counters = {
+        "frames": 0,
+        "updates": 0,
+        "next_eval": cfg.eval.every_frames,
+        "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1,
+    }
+    checkpoint = VerifiedCheckpoint(
+        loss=algo.loss, exploration=algo.exploration_policy, optimizer=optimizer, buffer=rb, counters=counters
+    )  # the counters dict is restored in place
     if algo.target_updater is not None:  # (CrossQ has no target networks)
         checkpoint.register("target_updater", algo.target_updater)
     if algo.normalizer is not None:
@@ -108,9 +115,17 @@ def main(cfg: DictConfig) -> dict[str, float]:
         eval_env = cleanup.enter_context(closing(env_factory(cfg.env, evaluation=True)()))
         policy = eval_policy(cfg.eval, algo, eval_env)
         traj_ids = trajectory_numbering(cfg.collector)  # worker processes: ids in arrival order, not the workers' race
-        collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
-                                   total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
-                                   seed=cfg.seed, frames_done=counters["frames"], postproc=traj_ids)
+        collector = make_collector(
+            cfg.collector,
+            cfg.env,
+            algo,
+            frames_per_batch=cfg.algo.frames_per_batch,
+            total_frames=cfg.total_frames,
+            init_random_frames=cfg.algo.init_random_frames,
+            seed=cfg.seed,
+            frames_done=counters["frames"],
+            postproc=traj_ids,
+        )
         cleanup.callback(collector.shutdown)
         checkpoint.register("collector", collector).register("rng", GlobalRNGState())
         if traj_ids is not None:
@@ -155,8 +170,12 @@ def main(cfg: DictConfig) -> dict[str, float]:
         metrics = {}
         start, start_frames, start_updates = time.perf_counter(), counters["frames"], counters["updates"]
         # a bar, or with parallel sweep jobs one line per tenth of the run (bars of two jobs would interleave)
-        progress = make_progress(cfg.total_frames, counters["frames"], f"{cfg.env.name} {cfg.algo.name}/"
-                                 f"{cfg.method.name} seed {cfg.seed}", cfg.progress_bar)
+        progress = make_progress(
+            cfg.total_frames,
+            counters["frames"],
+            f"{cfg.env.name} {cfg.algo.name}/{cfg.method.name} seed {cfg.seed}",
+            cfg.progress_bar,
+        )
         for data in collector:
             algo.observe(data)  # observation statistics, if normalised
             method.write(rb, data)

@@ -1,4 +1,5 @@
 """Session-wide test setup."""
+
 import os
 
 # MuJoCo picks its OpenGL platform when first imported (Fetch tests import it early): offscreen EGL for the

@@ -15,6 +15,7 @@ Written from the specification of the lb-DR bound only, never from the implement
 Episodes are the generator's ground truth: the reference never infers them from the data. Every generated step
 gets a unique id (``uid``), written into the data, by which stored rows are matched to their step.
 """
+
 from __future__ import annotations
 
 import math
@@ -133,4 +134,4 @@ class Truth:
         ep, t = self.step(uid)
         e = self.where[uid][0]
         kind = "orphan(setitem)" if ep.orphan else f"end={ep.end}"
-        return f"uid={uid} ep={e} t={t}/{len(ep.rewards)} {kind} rewards[t:]={ep.rewards[t:t + 8]}"
+        return f"uid={uid} ep={e} t={t}/{len(ep.rewards)} {kind} rewards[t:]={ep.rewards[t : t + 8]}"

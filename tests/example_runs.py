@@ -1,4 +1,5 @@
 """Runs an example script as a user would, and reads the summary lines the examples print."""
+
 from __future__ import annotations
 
 import os
@@ -14,10 +15,15 @@ FINAL_LINE = re.compile(r"final eval return: ([\d.]+)")
 
 def run_example(script: str, *args: str) -> list[str]:
     """The stdout lines of ``python examples/<script> <args>``, one thread, from the repository root."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "RL_WARNINGS": "False",
-           "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
-    proc = subprocess.run([sys.executable, f"examples/{script}", *args], cwd=ROOT, env=env, capture_output=True,
-                          text=True, timeout=240)
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "RL_WARNINGS": "False",
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])),
+    }
+    proc = subprocess.run(
+        [sys.executable, f"examples/{script}", *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=240
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return proc.stdout.strip().splitlines()
 

@@ -1,4 +1,5 @@
 """A tiny goal task that reports ``info["is_success"]``, to test the trainer's success-rate path."""
+
 from __future__ import annotations
 
 import gymnasium as gym

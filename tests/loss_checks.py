@@ -1,4 +1,5 @@
 """Checks that every supported loss must pass once ``lower_bound`` is installed (used by test_loss_*.py)."""
+
 from __future__ import annotations
 
 import math

@@ -1,4 +1,5 @@
 """Small instances of the supported TorchRL losses, and batches they can consume."""
+
 from __future__ import annotations
 
 import torch
@@ -7,12 +8,29 @@ from tensordict.nn import NormalParamExtractor, TensorDictModule
 from torch import nn
 from torchrl.data import Bounded, OneHot
 from torchrl.modules import (
-    MLP, OneHotCategorical, ProbabilisticActor, QValueActor, QValueModule, SafeSequential, TanhNormal, ValueOperator,
+    MLP,
+    OneHotCategorical,
+    ProbabilisticActor,
+    QValueActor,
+    QValueModule,
+    SafeSequential,
+    TanhNormal,
+    ValueOperator,
 )
 from torchrl.modules.models.multiagent import QMixer
 from torchrl.objectives import (
-    CQLLoss, CrossQLoss, DDPGLoss, DiscreteCQLLoss, DiscreteIQLLoss, DiscreteSACLoss, DQNLoss, IQLLoss, REDQLoss,
-    SACLoss, TD3BCLoss, TD3Loss,
+    CQLLoss,
+    CrossQLoss,
+    DDPGLoss,
+    DiscreteCQLLoss,
+    DiscreteIQLLoss,
+    DiscreteSACLoss,
+    DQNLoss,
+    IQLLoss,
+    REDQLoss,
+    SACLoss,
+    TD3BCLoss,
+    TD3Loss,
 )
 from torchrl.objectives.multiagent import QMixerLoss
 from transitions import transitions
@@ -62,7 +80,10 @@ def _tanh_normal_actor() -> ProbabilisticActor:
         nn.Sequential(_mlp(OBS, 2 * ACT), NormalParamExtractor()), ["observation"], ["loc", "scale"]
     )
     return ProbabilisticActor(
-        module, in_keys=["loc", "scale"], spec=_continuous_spec(), distribution_class=TanhNormal,
+        module,
+        in_keys=["loc", "scale"],
+        spec=_continuous_spec(),
+        distribution_class=TanhNormal,
         return_log_prob=True,
     )
 
@@ -70,7 +91,10 @@ def _tanh_normal_actor() -> ProbabilisticActor:
 def _categorical_actor() -> ProbabilisticActor:
     module = TensorDictModule(_mlp(OBS, NUM_ACTIONS), ["observation"], ["logits"])
     return ProbabilisticActor(
-        module, in_keys=["logits"], spec=OneHot(NUM_ACTIONS), distribution_class=OneHotCategorical,
+        module,
+        in_keys=["logits"],
+        spec=OneHot(NUM_ACTIONS),
+        distribution_class=OneHotCategorical,
         return_log_prob=True,
     )
 
@@ -93,8 +117,9 @@ def make_crossq() -> CrossQLoss:
 
 
 def make_redq() -> REDQLoss:
-    return REDQLoss(_tanh_normal_actor(), _q_continuous(), num_qvalue_nets=3, sub_sample_len=2,
-                    action_spec=_continuous_spec())
+    return REDQLoss(
+        _tanh_normal_actor(), _q_continuous(), num_qvalue_nets=3, sub_sample_len=2, action_spec=_continuous_spec()
+    )
 
 
 def make_td3_bc() -> TD3BCLoss:
@@ -104,14 +129,21 @@ def make_td3_bc() -> TD3BCLoss:
 
 def make_cql() -> CQLLoss:
     """Target ``min Q'(s', a') - alpha * log pi(a' | s')``; the regulariser samples random and policy actions."""
-    return CQLLoss(_tanh_normal_actor(), _q_continuous(), action_spec=_continuous_spec(), num_random=4,
-                   deterministic_backup=False)
+    return CQLLoss(
+        _tanh_normal_actor(), _q_continuous(), action_spec=_continuous_spec(), num_random=4, deterministic_backup=False
+    )
 
 
 def make_cql_max_q_backup() -> CQLLoss:
     """The other target, ``min Q'`` of the best of sampled next actions; and a Lagrange multiplier."""
-    return CQLLoss(_tanh_normal_actor(), _q_continuous(), action_spec=_continuous_spec(), num_random=4,
-                   max_q_backup=True, with_lagrange=True)
+    return CQLLoss(
+        _tanh_normal_actor(),
+        _q_continuous(),
+        action_spec=_continuous_spec(),
+        num_random=4,
+        max_q_backup=True,
+        with_lagrange=True,
+    )
 
 
 def make_discrete_cql() -> DiscreteCQLLoss:
@@ -133,13 +165,15 @@ def make_qmixer() -> QMixerLoss:
     local = SafeSequential(
         TensorDictModule(_mlp(OBS, NUM_ACTIONS), [("agents", "observation")], [("agents", "action_value")]),
         QValueModule(
-            action_value_key=("agents", "action_value"), action_space="one-hot",
+            action_value_key=("agents", "action_value"),
+            action_space="one-hot",
             out_keys=[("agents", "action"), ("agents", "action_value"), ("agents", "chosen_action_value")],
         ),
     )
     mixer = TensorDictModule(
         QMixer(state_shape=(STATE,), mixing_embed_dim=8, n_agents=N_AGENTS, device="cpu"),
-        in_keys=[("agents", "chosen_action_value"), "state"], out_keys=["chosen_action_value"],
+        in_keys=[("agents", "chosen_action_value"), "state"],
+        out_keys=["chosen_action_value"],
     )
     return QMixerLoss(local, mixer, action_space="one-hot", delay_value=True)
 
@@ -183,12 +217,18 @@ def make_batch(name: str, batch: int, *, terminated: bool | torch.Tensor, seed: 
     observation = torch.randn(batch, OBS, generator=gen)
     next_observation = torch.randn(batch, OBS, generator=gen)
     reward = torch.randn(batch, generator=gen)
-    return transitions(torch.as_tensor(terminated).expand(batch), reward, observation=observation,
-                       next_observation=next_observation, action=action)
+    return transitions(
+        torch.as_tensor(terminated).expand(batch),
+        reward,
+        observation=observation,
+        next_observation=next_observation,
+        action=action,
+    )
 
 
 def _multi_agent_batch(batch: int, terminated: bool | torch.Tensor, gen: torch.Generator) -> TensorDict:
     """Per-agent observations and one-hot actions under ``"agents"``; a global state, reward and flags."""
+
     def agents(*entries: torch.Tensor) -> dict:
         return {"agents": TensorDict(dict(zip(("observation", "action"), entries)), [batch, N_AGENTS])}
 
@@ -197,6 +237,9 @@ def _multi_agent_batch(batch: int, terminated: bool | torch.Tensor, gen: torch.G
     observation, next_observation = (torch.randn(batch, N_AGENTS, OBS, generator=gen) for _ in range(2))
     state, next_state = (torch.randn(batch, STATE, generator=gen) for _ in range(2))
     reward = torch.randn(batch, generator=gen)
-    return transitions(torch.as_tensor(terminated).expand(batch), reward,
-                       entries={**agents(observation, action), "state": state},
-                       next_entries={**agents(next_observation), "state": next_state})
+    return transitions(
+        torch.as_tensor(terminated).expand(batch),
+        reward,
+        entries={**agents(observation, action), "state": state},
+        next_entries={**agents(next_observation), "state": next_state},
+    )

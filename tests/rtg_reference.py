@@ -16,6 +16,7 @@ The expected bound of a stored transition is a function of its episode and of ho
 episode the transform has seen; which slots still hold it is pure ring-buffer bookkeeping. Slots
 overwritten by newer data simply hold the newer transitions, whose own bounds are expected.
 """
+
 from __future__ import annotations
 
 import math
@@ -231,9 +232,7 @@ def generate_layout(
     if layout in ("flat", "add") and n_envs > 1 and not has_traj:
         raise ValueError("interleaved envs need traj ids")
     if gamma is None:
-        gamma = rng.choice(
-            [0.0, 1e-6, 0.1, 0.5, 0.9, 0.98, 0.99, 0.999, round(rng.uniform(0.0, 0.999), 4)]
-        )
+        gamma = rng.choice([0.0, 1e-6, 0.1, 0.5, 0.9, 0.98, 0.99, 0.999, round(rng.uniform(0.0, 0.999), 4)])
     if reward_profile is None:
         reward_profile = rng.choice(REWARD_PROFILES)
     if p_term is None:
@@ -366,17 +365,26 @@ def batch_to_tensordict(
         return torch.tensor(_map(grid, fn), dtype=dtype)
 
     td = transitions(  # the rewards as Python numbers: made straight in reward_dtype
-        col(lambda s: s.terminated), _map(grid, lambda s: s.reward), truncated=col(lambda s: s.truncated),
-        done=col(lambda s: s.done), traj_ids=col(lambda s: s.traj_id) if has_traj else None,
-        step_count=col(lambda s: s.t), observation=col(lambda s: s.obs, torch.float32).unsqueeze(-1),
+        col(lambda s: s.terminated),
+        _map(grid, lambda s: s.reward),
+        truncated=col(lambda s: s.truncated),
+        done=col(lambda s: s.done),
+        traj_ids=col(lambda s: s.traj_id) if has_traj else None,
+        step_count=col(lambda s: s.t),
+        observation=col(lambda s: s.obs, torch.float32).unsqueeze(-1),
         next_observation=col(lambda s: s.obs + 1.0, torch.float32).unsqueeze(-1),
-        action=col(lambda s: 0.0, torch.float32).unsqueeze(-1), root_flags=True,
+        action=col(lambda s: 0.0, torch.float32).unsqueeze(-1),
+        root_flags=True,
         reward_dtype=torch.float32 if reward_dtype is None else reward_dtype,
     )
     # the entries under other keys, or left out (None)
-    for default, key in ((("next", "reward"), reward_key), (("next", "done"), done_key),
-                         (("next", "terminated"), terminated_key), (("next", "truncated"), truncated_key),
-                         (("collector", "traj_ids"), traj_key if has_traj else ("collector", "traj_ids"))):
+    for default, key in (
+        (("next", "reward"), reward_key),
+        (("next", "done"), done_key),
+        (("next", "terminated"), terminated_key),
+        (("next", "truncated"), truncated_key),
+        (("collector", "traj_ids"), traj_key if has_traj else ("collector", "traj_ids")),
+    ):
         if key != default:
             value = td.pop(default)
             if key is not None:

@@ -5,6 +5,7 @@ batches (worker by worker, env by env, as the multi-process collectors gather th
 lengths, ended by a done row or cut by a reset (a checkpoint's, with no done row); the raw ids come from one
 shared pool in a random order among the rows that ask at the same step, as TorchRL's workers race for it.
 """
+
 from __future__ import annotations
 
 import random
@@ -98,8 +99,9 @@ def test_a_restored_numbering_goes_on_as_the_uninterrupted_one():
 
 def test_forgets_a_trajectory_at_its_done_row_only():
     renumber = ArrivalOrderTrajIds()
-    batch = TensorDict({TRAJ: torch.tensor([[5, 5], [2, 2]]),
-                        DONE: torch.tensor([[[False], [True]], [[False], [False]]])}, [2, 2])
+    batch = TensorDict(
+        {TRAJ: torch.tensor([[5, 5], [2, 2]]), DONE: torch.tensor([[[False], [True]], [[False], [False]]])}, [2, 2]
+    )
     assert renumber(batch)[TRAJ].tolist() == [[0, 0], [1, 1]]
     assert renumber.open_raw.tolist() == [2] and renumber.open_new.tolist() == [1]
     # row 1's trajectory is absent from the next batch (a worker of an async collector): it stays open
@@ -116,6 +118,8 @@ def test_refuses_padding_ids():
 
 
 def test_refuses_done_flags_that_do_not_match_the_ids():
-    batch = TensorDict({TRAJ: torch.zeros(2, 3, dtype=torch.long), DONE: torch.zeros(2, 3, 2, dtype=torch.bool)}, [2, 3])
+    batch = TensorDict(
+        {TRAJ: torch.zeros(2, 3, dtype=torch.long), DONE: torch.zeros(2, 3, 2, dtype=torch.bool)}, [2, 3]
+    )
     with pytest.raises(ValueError, match="12 entries for 6 trajectory ids"):
         ArrivalOrderTrajIds()(batch)

@@ -1,5 +1,6 @@
 """Atari: the paper's preprocessing, storing each frame stack once, the determinism guard, and life loss as
 the end of the stored return."""
+
 import math
 
 import pytest
@@ -62,8 +63,9 @@ def test_each_stack_is_stored_once_and_rebuilt_exactly(rollout):
     rb.extend(rollout.clone())
     stored = rb.storage[:]
     assert ("next", "pixels") not in stored.keys(True) and stored["next", "pixels_newest"].shape[-3:] == (1, 84, 84)
-    pixel_bytes = sum(stored.get(key)[0].numel() * stored.get(key).element_size()
-                      for key in ("pixels", ("next", "pixels_newest")))
+    pixel_bytes = sum(
+        stored.get(key)[0].numel() * stored.get(key).element_size() for key in ("pixels", ("next", "pixels_newest"))
+    )
     assert pixel_bytes == 4 * 84 * 84 + 84 * 84  # 35,280 bytes of frames per transition instead of 56,448
     sample = rb.sample()
     index = sample["index"] if "index" in sample.keys() else None
@@ -86,7 +88,7 @@ def test_life_loss_ends_the_stored_return(rollout):
     rb.append_transform(StoreNextFrameOnly())
     DiscountedReturnToGo(GAMMA, terminated_key=("next", END_OF_LIFE_KEY)).attach(rb)
     for start in range(0, 300, 37):  # episodes split across writes
-        rb.extend(rollout[start:start + 37].clone())
+        rb.extend(rollout[start : start + 37].clone())
     eol = rollout["next", END_OF_LIFE_KEY].squeeze(-1).tolist()
     reward = rollout["next", "reward"].squeeze(-1).tolist()
     assert sum(eol) >= 3
@@ -127,9 +129,19 @@ def test_any_env_flagged_stochastic_is_refused():
         check_config(cfg)
 
 
-ATARI_SMOKE = [*SMOKE, "collector=single", "collector.num_envs=2", "algo.frames_per_batch=32",
-               "algo.init_random_frames=64", "total_frames=192", "eval.every_frames=192", "eval.max_steps=100",
-               "algo.batch_size=16", "buffer.storage=tensor", "algo.buffer_size=10000"]
+ATARI_SMOKE = [
+    *SMOKE,
+    "collector=single",
+    "collector.num_envs=2",
+    "algo.frames_per_batch=32",
+    "algo.init_random_frames=64",
+    "total_frames=192",
+    "eval.every_frames=192",
+    "eval.max_steps=100",
+    "algo.batch_size=16",
+    "buffer.storage=tensor",
+    "algo.buffer_size=10000",
+]
 #: The paper's Atari bundle of each algorithm (the DQN one has no CPU-scale twin; ATARI_SMOKE scales it down).
 BUNDLE = {"discrete_sac": "experiment=atari_sac_cpu", "dqn": "experiment=atari_dqn_paper"}
 

@@ -27,6 +27,7 @@ cores when it passes). Locally, e.g. ``LB_FUZZ_EXAMPLES=2000 LB_FUZZ_RANDOM=1 py
 nan,switch,roundtrip,floor`` leaves those operations/settings out (``nstep:roundtrip``: in one mode only);
 ``LB_FUZZ_VERBOSE=1`` (with ``-s``) prints what was checked and the refusals seen.
 """
+
 from __future__ import annotations
 
 import atexit
@@ -243,11 +244,15 @@ class World:
         kind = env["kind"]
         uid = self.truth.add_step(env["ep"], reward)
         rec = StepRec(
-            uid=uid, env=i, reward=reward,
+            uid=uid,
+            env=i,
+            reward=reward,
             done=last and kind in ("terminated", "truncated"),
             terminated=last and kind == "terminated",
             truncated=last and (kind == "truncated" or env["both"]),
-            traj=env["traj"], is_init=env["t"] == 0, obs=env["obs"],
+            traj=env["traj"],
+            is_init=env["t"] == 0,
+            obs=env["obs"],
         )
         env["obs"] += 1.0
         env["t"] += 1
@@ -333,8 +338,18 @@ class Harness:
 
     def ops(self) -> list[str]:
         cfg = self.cfg
-        ops = ["write"] * 6 + ["empty", "setitem", "setitem_copy", "nan", "switch", "roundtrip_sd",
-                               "roundtrip_dumps", "targets", "end_episodes", "empty_buffer"]
+        ops = ["write"] * 6 + [
+            "empty",
+            "setitem",
+            "setitem_copy",
+            "nan",
+            "switch",
+            "roundtrip_sd",
+            "roundtrip_dumps",
+            "targets",
+            "end_episodes",
+            "empty_buffer",
+        ]
         if cfg.mode != "nstep":
             ops += ["add"] * 2
         if cfg.mode == "nt":
@@ -376,7 +391,11 @@ class Harness:
             if nan:
                 nan_at = (rng.randrange(len(envs)), rng.randrange(T))
             rows = [[world.step(e, nan=(nan_at == (k, t))) for t in range(T)] for k, e in enumerate(envs)]
-            return to_td([s for r in rows for s in r], (len(envs), T), cfg, ids), "extend", f"[{len(envs)},{T}] envs={envs}"
+            return (
+                to_td([s for r in rows for s in r], (len(envs), T), cfg, ids),
+                "extend",
+                f"[{len(envs)},{T}] envs={envs}",
+            )
         # flat: a flattening of an [N, T] batch, env-major, time-major or randomly interleaved
         envs = self.env_subset(ids)
         if not ids:
@@ -482,8 +501,11 @@ class Harness:
         if len(self.rb) == 0:
             return (0, [], [])
         data = self.rb[:]
-        return (len(self.rb), data["uid"].reshape(-1).tolist(),
-                data.get(LOWER_BOUND_KEY).reshape(-1).tolist() if LOWER_BOUND_KEY in data.keys(True, True) else [])
+        return (
+            len(self.rb),
+            data["uid"].reshape(-1).tolist(),
+            data.get(LOWER_BOUND_KEY).reshape(-1).tolist() if LOWER_BOUND_KEY in data.keys(True, True) else [],
+        )
 
     def setitem(self, copy_rows: bool) -> None:
         """``rb[index] = rows``: rows that are their own unfinished episode (fresh rewards, no flags)."""
@@ -509,7 +531,10 @@ class Harness:
             if ("next", flag) in value.keys(True, True):
                 value.set(("next", flag), torch.zeros_like(value.get(("next", flag))))
         if ("collector", "traj_ids") in value.keys(True, True):
-            value.set(("collector", "traj_ids"), torch.arange(n).reshape(value.shape) + 50_000_000 + 100 * len(self.truth.episodes))
+            value.set(
+                ("collector", "traj_ids"),
+                torch.arange(n).reshape(value.shape) + 50_000_000 + 100 * len(self.truth.episodes),
+            )
         self.history[-1] += f"(index={index.tolist()} shape={tuple(value.shape)} copy={copy_rows})"
         try:
             with warnings.catch_warnings():
@@ -568,11 +593,14 @@ class Harness:
             try:
                 ep, t = self.truth.step(uid)
             except KeyError:
-                raise InvariantViolation(f"a stored row has uid {uid}, never written (an empty batch stored rows?)"
-                                         f"\n  ops: {' ; '.join(self.history)}")
+                raise InvariantViolation(
+                    f"a stored row has uid {uid}, never written (an empty batch stored rows?)"
+                    f"\n  ops: {' ; '.join(self.history)}"
+                )
             truth_reward = ep.rewards[t]
-            assert (math.isnan(truth_reward) and math.isnan(reward)) or reward == truth_reward, \
+            assert (math.isnan(truth_reward) and math.isnan(reward)) or reward == truth_reward, (
                 f"test bug: uid {uid} stored reward {reward} != generated {truth_reward}"
+            )
             STATS["stored rows checked"] += 1
             if bound == NEG_INF:
                 continue
@@ -615,7 +643,8 @@ class Harness:
                 if not (tt == expected or (math.isnan(tt) and math.isnan(expected))):
                     raise InvariantViolation(
                         f"bounded target {tt!r} != max(f={fd!r}, y={yy!r}) for {self.truth.describe(uid)}"
-                        f"\n  ops: {' ; '.join(self.history)}")
+                        f"\n  ops: {' ; '.join(self.history)}"
+                    )
                 STATS["targets checked"] += 1
                 if tt > yy:
                     STATS["targets raised by the bound"] += 1
@@ -636,9 +665,14 @@ def run_example(mode: str, data) -> None:
 
 
 @pytest.mark.parametrize("mode", ["flat", "nt", "nstep"])
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=DERANDOMIZE, database=None,
-          phases=tuple(Phase) if SHRINK else tuple(p for p in Phase if p != Phase.shrink),
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=DERANDOMIZE,
+    database=None,
+    phases=tuple(Phase) if SHRINK else tuple(p for p in Phase if p != Phase.shrink),
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
 @given(data=st.data())
 def test_bound_invariant(mode, data):
     run_example(mode, data)

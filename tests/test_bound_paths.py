@@ -4,6 +4,7 @@ exact discounted return, or is refused with a message that names the fix.
 Each test is one path a sweep of the public API found open; the exact returns are computed here with
 ``fractions.Fraction`` (the discount taken as the Python float the user gave), never by the library.
 """
+
 from __future__ import annotations
 
 import random
@@ -36,8 +37,13 @@ def steps(rewards, terminated, truncated=None, traj=None, dtype=torch.float32) -
     data = {
         "observation": torch.arange(n, dtype=torch.float32).view(n, 1).expand(n, 3).clone(),
         "action": torch.nn.functional.one_hot(torch.zeros(n, dtype=torch.long), 2),
-        "next": {"observation": torch.zeros(n, 3), "reward": torch.tensor(rewards, dtype=dtype).view(n, 1),
-                 "done": terminated | truncated, "terminated": terminated, "truncated": truncated},
+        "next": {
+            "observation": torch.zeros(n, 3),
+            "reward": torch.tensor(rewards, dtype=dtype).view(n, 1),
+            "done": terminated | truncated,
+            "terminated": terminated,
+            "truncated": truncated,
+        },
     }
     if traj is not None:
         data["collector"] = {"traj_ids": torch.tensor(traj)}
@@ -58,8 +64,11 @@ def exact_returns(rewards, gamma) -> list[Fraction]:
 
 
 def dqn_loss(gamma: float) -> DQNLoss:
-    loss = DQNLoss(QValueActor(nn.Linear(3, 2), in_keys=["observation"], action_space="one-hot"),
-                   action_space="one-hot", delay_value=True)
+    loss = DQNLoss(
+        QValueActor(nn.Linear(3, 2), in_keys=["observation"], action_space="one-hot"),
+        action_space="one-hot",
+        delay_value=True,
+    )
     loss.make_value_estimator(gamma=gamma)
     return loss
 
@@ -93,7 +102,8 @@ def test_empty_batches_store_nothing(cls):
         if cls == "hindsight":
             return HindsightReplayBuffer(lambda a, g: -torch.ones(a.shape[:-1]), 0.5, storage=LazyTensorStorage(10))
         return DiscountedReturnToGo(0.5).attach(
-            (ReplayBuffer if cls == "rb" else TensorDictReplayBuffer)(storage=LazyTensorStorage(10)))
+            (ReplayBuffer if cls == "rb" else TensorDictReplayBuffer)(storage=LazyTensorStorage(10))
+        )
 
     data = steps([1.0, 1.0], [False, False], traj=[0, 0])
     if cls == "hindsight":
@@ -178,19 +188,22 @@ def test_n_step_recipe_on_env_batches_without_trajectory_ids():
     ends = [None, 2 * T + 2, T - 1]  # env 0 never terminates; envs 1 and 2 do, then start episodes that don't
     terminal = [[t == end for t in range(3 * T)] for end in ends]
     for k in range(3):
-        rows = [steps(rewards[e][k * T:(k + 1) * T], terminal[e][k * T:(k + 1) * T]) for e in range(n_envs)]
+        rows = [steps(rewards[e][k * T : (k + 1) * T], terminal[e][k * T : (k + 1) * T]) for e in range(n_envs)]
         rb.extend(torch.stack(rows))
     stored = rb[:]
     seen = [0] * n_envs
-    for e, r, b in zip(stored["_flatten_batch", "env"].tolist(), stored["next", "original_reward"].reshape(-1).tolist(),
-                       stored[LOWER_BOUND_KEY].reshape(-1).tolist()):
+    for e, r, b in zip(
+        stored["_flatten_batch", "env"].tolist(),
+        stored["next", "original_reward"].reshape(-1).tolist(),
+        stored[LOWER_BOUND_KEY].reshape(-1).tolist(),
+    ):
         t = seen[e]
         seen[e] += 1
         assert r == rewards[e][t], "rows out of order"
         if ends[e] is None or t > ends[e]:
             assert b == NEG_INF, f"env {e}'s episode at step {t} never terminates, but got bound {b}"
         else:
-            exact = exact_returns(rewards[e][t:ends[e] + 1], gamma)[0]
+            exact = exact_returns(rewards[e][t : ends[e] + 1], gamma)[0]
             assert Fraction(b) <= exact and b == pytest.approx(float(exact))
     assert seen == [3 * T - n] * n_envs
 
@@ -208,7 +221,8 @@ def test_lower_bound_refuses_a_loss_reading_other_keys():
         lower_bound(scaled, rb)
     # The fix the message names: the bound ends its returns where the loss does.
     atari = DiscountedReturnToGo(0.99, terminated_key=("next", "end-of-life")).attach(
-        ReplayBuffer(storage=LazyTensorStorage(10)))
+        ReplayBuffer(storage=LazyTensorStorage(10))
+    )
     assert lower_bound(loss, atari) is loss
 
 
@@ -235,8 +249,11 @@ def test_n_step_loss_key_is_accepted():
 
 
 def test_average_rewards_is_refused():
-    loss = DQNLoss(QValueActor(nn.Linear(3, 2), in_keys=["observation"], action_space="one-hot"),
-                   action_space="one-hot", delay_value=True)
+    loss = DQNLoss(
+        QValueActor(nn.Linear(3, 2), in_keys=["observation"], action_space="one-hot"),
+        action_space="one-hot",
+        delay_value=True,
+    )
     loss.make_value_estimator(gamma=0.5, average_rewards=True)
     with pytest.raises(ValueError, match="average_rewards"):
         lower_bound(loss, DiscountedReturnToGo(0.5).attach(ReplayBuffer(storage=LazyTensorStorage(10))))
@@ -272,17 +289,32 @@ def test_float32_bounds_never_round_above_the_exact_return():
             assert Fraction(b) <= exact
 
 
-@pytest.mark.parametrize("source,target", [(torch.float32, torch.bfloat16), (torch.float16, torch.bfloat16),
-                                           (torch.bfloat16, torch.float16), (torch.float64, torch.float32),
-                                           (torch.float32, torch.float16)])
+@pytest.mark.parametrize(
+    "source,target",
+    [
+        (torch.float32, torch.bfloat16),
+        (torch.float16, torch.bfloat16),
+        (torch.bfloat16, torch.float16),
+        (torch.float64, torch.float32),
+        (torch.float32, torch.float16),
+    ],
+)
 def test_a_bound_meeting_a_narrower_target_is_rounded_down(source, target):
     """The estimator converts the bound to the target's dtype: never upward (float16 and bfloat16 have the
     same width, and neither holds the other's values)."""
     n = 5003
     bound = (torch.randn(n, 1, generator=torch.Generator().manual_seed(0)) * 30).to(source)
-    batch = TensorDict({LOWER_BOUND_KEY: bound, "next": {
-        "reward": torch.full((n, 1), -1e4, dtype=target), "done": torch.zeros(n, 1, dtype=torch.bool),
-        "terminated": torch.zeros(n, 1, dtype=torch.bool)}}, [n])
+    batch = TensorDict(
+        {
+            LOWER_BOUND_KEY: bound,
+            "next": {
+                "reward": torch.full((n, 1), -1e4, dtype=target),
+                "done": torch.zeros(n, 1, dtype=torch.bool),
+                "terminated": torch.zeros(n, 1, dtype=torch.bool),
+            },
+        },
+        [n],
+    )
     estimator = LowerBoundedTDEstimator(gamma=0.5, value_network=None).to(target)  # as loss.to(target) does
     target_value = estimator.value_estimate(batch, next_value=torch.full((n, 1), -1e4, dtype=target))
     assert target_value.dtype == target
@@ -306,7 +338,7 @@ def test_goal_distance_bound_is_never_above_the_exact_value():
             values = goal_distance_bound(steps_, gamma, rewards).tolist()
             g = Fraction(gamma)
             for d, v in zip(steps_.tolist(), values):
-                exact = -(1 - g ** d) / (1 - g) if rewards == "-1/0" else g ** d
+                exact = -(1 - g**d) / (1 - g) if rewards == "-1/0" else g**d
                 assert Fraction(v) <= exact, (gamma, rewards, d)
                 assert abs(v - float(exact)) <= 1e-5 * abs(float(exact)) + 1e-30
 
@@ -346,14 +378,19 @@ def test_a_reward_below_the_floor_is_refused():
 def _split_batch():
     """Two envs' ``[2, 4]`` collector batch, split into trajectories: trajectory 0 is cut (not done), so the
     padding after the short trajectory 5 has trajectory id 0 too."""
-    data = TensorDict({
-        "collector": {"traj_ids": torch.tensor([[0, 0, 0, 0], [5, 5, 6, 6]])},
-        "observation": torch.zeros(2, 4, 3),
-        "next": {"reward": torch.tensor([[-1.0, -1.0, -1.0, -1.0], [-2.0, -2.0, -3.0, -3.0]]).unsqueeze(-1),
-                 "done": torch.tensor([[0, 0, 0, 0], [0, 1, 0, 1]], dtype=torch.bool).unsqueeze(-1),
-                 "terminated": torch.tensor([[0, 0, 0, 0], [0, 1, 0, 1]], dtype=torch.bool).unsqueeze(-1),
-                 "truncated": torch.zeros(2, 4, 1, dtype=torch.bool)},
-    }, [2, 4])
+    data = TensorDict(
+        {
+            "collector": {"traj_ids": torch.tensor([[0, 0, 0, 0], [5, 5, 6, 6]])},
+            "observation": torch.zeros(2, 4, 3),
+            "next": {
+                "reward": torch.tensor([[-1.0, -1.0, -1.0, -1.0], [-2.0, -2.0, -3.0, -3.0]]).unsqueeze(-1),
+                "done": torch.tensor([[0, 0, 0, 0], [0, 1, 0, 1]], dtype=torch.bool).unsqueeze(-1),
+                "terminated": torch.tensor([[0, 0, 0, 0], [0, 1, 0, 1]], dtype=torch.bool).unsqueeze(-1),
+                "truncated": torch.zeros(2, 4, 1, dtype=torch.bool),
+            },
+        },
+        [2, 4],
+    )
     return split_trajectories(data)
 
 
@@ -388,8 +425,9 @@ def test_hindsight_rewards_of_the_other_convention_are_refused():
     def minus_one_zero(achieved, goal):
         return -(achieved - goal).norm(dim=-1).gt(0.05).float()
 
-    rb = HindsightReplayBuffer(minus_one_zero, 0.9, rewards="0/1", goal_bound=True, her_ratio=1.0,
-                               storage=LazyTensorStorage(20), batch_size=4)
+    rb = HindsightReplayBuffer(
+        minus_one_zero, 0.9, rewards="0/1", goal_bound=True, her_ratio=1.0, storage=LazyTensorStorage(20), batch_size=4
+    )
     data = steps([-1.0] * 4, [False, False, False, True], traj=[0] * 4)
     goals = torch.arange(8.0).view(4, 2)
     data["achieved_goal"], data["desired_goal"] = goals, torch.full((4, 2), 100.0)
@@ -479,13 +517,16 @@ def test_n_step_a_batch_refused_inside_multistep_closes_the_episodes():
     assert first == NEG_INF  # 1.875 would be stitched across the refused -4 (true return 0.6875)
 
 
-@pytest.mark.parametrize("gamma,rewards,dtype", [
-    (0.75, [5e-324] * 3, torch.float64),  # subnormal rewards
-    (1e-200, [0.0, 0.0, -1.0], torch.float64),  # a product below float64's range
-    (1e-5, [0.0] * 70 + [-1.0], torch.float64),
-    (0.5, [1.0] + [0.0] * 1100 + [-1.0], torch.float64),  # the -1 underflows on its way back
-    (3.6e-240, [0.0, 0.0, -1.0], torch.float32),
-])
+@pytest.mark.parametrize(
+    "gamma,rewards,dtype",
+    [
+        (0.75, [5e-324] * 3, torch.float64),  # subnormal rewards
+        (1e-200, [0.0, 0.0, -1.0], torch.float64),  # a product below float64's range
+        (1e-5, [0.0] * 70 + [-1.0], torch.float64),
+        (0.5, [1.0] + [0.0] * 1100 + [-1.0], torch.float64),  # the -1 underflows on its way back
+        (3.6e-240, [0.0, 0.0, -1.0], torch.float32),
+    ],
+)
 def test_returns_near_underflow_are_rounded_down(gamma, rewards, dtype):
     rb = DiscountedReturnToGo(gamma).attach(ReplayBuffer(storage=LazyTensorStorage(len(rewards))))
     rb.extend(steps(rewards, [False] * (len(rewards) - 1) + [True], dtype=dtype))
@@ -555,7 +596,7 @@ def test_a_storage_set_after_attach_is_refused():
 
 
 def test_an_inexact_step_stays_inexact_where_its_error_underflows():
-    gamma, rewards = 2.0 ** -600, [0.0, 1.0, -1.0]
+    gamma, rewards = 2.0**-600, [0.0, 1.0, -1.0]
     rb = DiscountedReturnToGo(gamma).attach(ReplayBuffer(storage=LazyTensorStorage(3)))
     rb.extend(steps(rewards, [False, False, True], dtype=torch.float64))
     for bound, exact in zip(rb[:][LOWER_BOUND_KEY].reshape(-1).tolist(), exact_returns(rewards, gamma)):
@@ -583,7 +624,7 @@ def test_goal_distance_bound_in_float64_near_gamma_one():
             values = goal_distance_bound(steps_, gamma, rewards, dtype=torch.float64).tolist()
             g = Fraction(gamma)
             for d, v in zip(steps_.tolist(), values):
-                exact = -(1 - g ** d) / (1 - g) if rewards == "-1/0" else g ** d
+                exact = -(1 - g**d) / (1 - g) if rewards == "-1/0" else g**d
                 assert Fraction(v) <= exact, (gamma, rewards, d)
 
 

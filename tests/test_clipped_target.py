@@ -1,5 +1,6 @@
 """ClippedTDEstimator (the HER reference's target clamp): the clamp against a hand-computed reference, exactness
 without a range, its survival through lower_bound and install_estimator, and the trainer's algo.target_range."""
+
 import math
 
 import pytest
@@ -46,9 +47,15 @@ def test_no_range_is_td0_exactly():
     assert not clipped.clips
 
 
-@pytest.mark.parametrize("value_min, value_max, match", [
-    (0.0, 0.0, "below"), (1.0, -1.0, "below"), (-INF, 0.0, "finite"), (None, math.nan, "finite"),
-])
+@pytest.mark.parametrize(
+    "value_min, value_max, match",
+    [
+        (0.0, 0.0, "below"),
+        (1.0, -1.0, "below"),
+        (-INF, 0.0, "finite"),
+        (None, math.nan, "finite"),
+    ],
+)
 def test_bad_ranges_raise(value_min, value_max, match):
     with pytest.raises(ValueError, match=match):
         ClippedTDEstimator(gamma=0.9, value_network=None, value_min=value_min, value_max=value_max)

@@ -1,5 +1,6 @@
 """Multi-process collectors write into the lower-bounded buffer and every stored bound is still exact:
 checked against a reference computed from the stored rows themselves (episodes by trajectory id and step)."""
+
 import math
 
 import pytest
@@ -19,10 +20,12 @@ CARTPOLE = EnvConfig(name="CartPole-v1", max_episode_steps=30)  # terminations a
 def reference_bounds(stored) -> dict[tuple[int, int], float]:
     """(traj id, step) -> expected bound: the discounted return of a terminated episode, else -inf."""
     episodes: dict[int, list] = {}
-    for traj, step, reward, terminated in zip(stored["collector", "traj_ids"].tolist(),
-                                              stored["step_count"].reshape(-1).tolist(),
-                                              stored["next", "reward"].reshape(-1).tolist(),
-                                              stored["next", "terminated"].reshape(-1).tolist()):
+    for traj, step, reward, terminated in zip(
+        stored["collector", "traj_ids"].tolist(),
+        stored["step_count"].reshape(-1).tolist(),
+        stored["next", "reward"].reshape(-1).tolist(),
+        stored["next", "terminated"].reshape(-1).tolist(),
+    ):
         episodes.setdefault(traj, []).append((step, reward, terminated))
     expected = {}
     for traj, rows in episodes.items():
@@ -65,8 +68,9 @@ def test_bounds_stay_exact_with_worker_processes(kind, renumbered):
 
     make = env_factory(CARTPOLE)
     postproc = ArrivalOrderTrajIds() if renumbered else None
-    collector = kind([make, make], RandomPolicy(make().action_spec), frames_per_batch=50, total_frames=1000,
-                     postproc=postproc)
+    collector = kind(
+        [make, make], RandomPolicy(make().action_spec), frames_per_batch=50, total_frames=1000, postproc=postproc
+    )
     stored = collect_into_bounded_buffer(collector)
     assert_bounds_exact(stored, min_bounded=100)
     if renumbered:
@@ -78,9 +82,15 @@ def test_bounds_stay_exact_with_two_local_ray_workers():
     from torchrl_lb.collectors import ray_collector
 
     make = env_factory(CARTPOLE)
-    collector = ray_collector(make, RandomPolicy(make().action_spec), num_collectors=2, frames_per_batch=50,
-                              total_frames=600, sync=False,
-                              ray_init_config={"num_cpus": 2, "include_dashboard": False, "log_to_driver": False})
+    collector = ray_collector(
+        make,
+        RandomPolicy(make().action_spec),
+        num_collectors=2,
+        frames_per_batch=50,
+        total_frames=600,
+        sync=False,
+        ray_init_config={"num_cpus": 2, "include_dashboard": False, "log_to_driver": False},
+    )
     stored = collect_into_bounded_buffer(collector)
     assert set((stored["collector", "traj_ids"] % 2).tolist()) == {0, 1}  # both workers delivered
     assert_bounds_exact(stored, min_bounded=50)

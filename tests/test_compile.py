@@ -1,4 +1,5 @@
 """The compiled gradient step (``compile.enabled=true``) learns what the eager one does."""
+
 from __future__ import annotations
 
 import copy
@@ -33,8 +34,9 @@ def _trainer_parts(seed: int = 0):
     torch.manual_seed(seed)
     algo = build_algorithm(cfg.algo, make())
     method = make_method(cfg)
-    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size,
-                              cfg.algo.gamma, cfg.env)
+    rb = method.replay_buffer(
+        make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma, cfg.env
+    )
     extra = {**algo.extra_losses, **method.prepare_loss(algo, rb, cfg.algo.gamma, cfg.env)}
     attach_bounds(method, algo.loss, rb, cfg.algo.gamma, cfg.env)  # train.py's two lines
     collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=500, total_frames=2000)
@@ -69,8 +71,10 @@ def test_compiled_gradient_steps_match_eager_over_a_thousand_updates(tmp_path):
     twin_algo = copy.deepcopy(algo)
     twin_optimizer = torch.optim.Adam(twin_algo.loss.parameters(), lr=cfg.algo.lr, eps=cfg.algo.adam_eps)
     eager = gradient_step(algo, optimizer, {}, cfg.algo.max_grad_norm)
-    compiled = maybe_compile(gradient_step(twin_algo, twin_optimizer, {}, cfg.algo.max_grad_norm),
-                             CompileConfig(enabled=True, cache_dir=str(tmp_path / "inductor")))
+    compiled = maybe_compile(
+        gradient_step(twin_algo, twin_optimizer, {}, cfg.algo.max_grad_norm),
+        CompileConfig(enabled=True, cache_dir=str(tmp_path / "inductor")),
+    )
     assert compiled is not eager and hasattr(compiled, "_torchdynamo_orig_callable")
     torch.manual_seed(1)
     worst_loss = worst_param = 0.0
@@ -80,8 +84,13 @@ def test_compiled_gradient_steps_match_eager_over_a_thousand_updates(tmp_path):
         loss_eager = float(eager(batch.clone(), True)["loss"].detach())
         loss_compiled = float(compiled(batch.clone(), True)["loss"].detach())
         worst_loss = max(worst_loss, abs(loss_compiled - loss_eager) / abs(loss_eager))
-        worst_param = max(worst_param, max(float((mine - twin).abs().max()) for mine, twin in
-                                           zip(algo.loss.parameters(), twin_algo.loss.parameters())))
+        worst_param = max(
+            worst_param,
+            max(
+                float((mine - twin).abs().max())
+                for mine, twin in zip(algo.loss.parameters(), twin_algo.loss.parameters())
+            ),
+        )
         if (update + 1) % cfg.algo.target_update_every == 0:
             algo.target_updater.step()
     print(f"worst relative loss difference {worst_loss:.1e}, worst parameter difference {worst_param:.1e}")
@@ -111,8 +120,18 @@ def test_an_unknown_compile_mode_is_refused(tmp_path):
 def test_the_trainer_trains_with_the_compiled_step(experiment, method, tmp_path):
     from trainer_configs import SMOKE, run_logs, train
 
-    train(config(f"experiment={experiment}", f"method={method}", *SMOKE, "algo.hidden=[32,32]", "checkpoint.every_frames=0",
-                 "compile.enabled=true", f"compile.cache_dir={tmp_path / 'inductor'}"), run_dir=tmp_path)
+    train(
+        config(
+            f"experiment={experiment}",
+            f"method={method}",
+            *SMOKE,
+            "algo.hidden=[32,32]",
+            "checkpoint.every_frames=0",
+            "compile.enabled=true",
+            f"compile.cache_dir={tmp_path / 'inductor'}",
+        ),
+        run_dir=tmp_path,
+    )
     logs = run_logs(tmp_path)
     assert "train/loss" in logs or any(name.startswith("train/loss") for name in logs)
     assert all(value == 0.0 for _, value in logs["lower_bound/frac_invalid_bound"])

@@ -1,5 +1,6 @@
 """The documentation's tutorial (docs/two-lines.md) runs as written: its Python code blocks, in order, in one
 namespace (the page's own asserts check the bounds it stores)."""
+
 import re
 from pathlib import Path
 
@@ -15,4 +16,3 @@ def test_the_tutorial_page_runs_as_written():
         exec(compile(block, f"{PAGE.name} block {number}", "exec"), namespace)  # noqa: S102 - our own page
     assert type(namespace["loss"].value_estimator).__name__ == "LowerBoundedTDEstimator"
     assert namespace["finite"].sum() > 0
-

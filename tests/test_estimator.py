@@ -1,4 +1,5 @@
 """LowerBoundedTDEstimator on hand-made batches: the target formula, n-step gammas, diagnostics, bad input."""
+
 import math
 import warnings
 
@@ -104,8 +105,7 @@ def test_per_kind_diagnostics_split_frac_bound_higher():
     est = LowerBoundedTDEstimator(gamma=0.5, value_network=None)
     # targets r + 0.5 * 2 = 1 + 1 = 2 everywhere; bounds 5 (return), 3 (goal), 1 (goal, lower), -inf (none)
     kinds = torch.tensor([BOUND_KIND_RETURN, BOUND_KIND_GOAL, BOUND_KIND_GOAL, BOUND_KIND_NONE], dtype=torch.int8)
-    td = transitions([False] * 4, [1.0] * 4, bound=[5.0, 3.0, 1.0, -float("inf")],
-                     entries={"lower_bound_kind": kinds})
+    td = transitions([False] * 4, [1.0] * 4, bound=[5.0, 3.0, 1.0, -float("inf")], entries={"lower_bound_kind": kinds})
     out = est.value_estimate(td, next_value=torch.full((4, 1), 2.0)).squeeze(-1)
     assert out.tolist() == [5.0, 3.0, 2.0, 2.0]
     assert float(est.diagnostics["frac_bound_higher"]) == 0.5
@@ -187,17 +187,26 @@ def test_the_bounded_target_compiles_without_a_graph_break():
     generator = torch.Generator().manual_seed(0)
     bound = torch.randn(n, 1, generator=generator) * 3
     bound[::4] = -torch.inf
-    batch = TensorDict({"lower_bound": bound, "next": {
-        "reward": torch.randn(n, 1, generator=generator), "done": torch.zeros(n, 1, dtype=torch.bool),
-        "terminated": torch.rand(n, 1, generator=generator) < 0.2}}, [n])
+    batch = TensorDict(
+        {
+            "lower_bound": bound,
+            "next": {
+                "reward": torch.randn(n, 1, generator=generator),
+                "done": torch.zeros(n, 1, dtype=torch.bool),
+                "terminated": torch.rand(n, 1, generator=generator) < 0.2,
+            },
+        },
+        [n],
+    )
     next_value = torch.randn(n, 1, generator=generator)
     expected = estimator.value_estimate(batch.clone(), next_value=next_value)
     assert torch.equal(compiled(batch.clone(), next_value=next_value), expected)
     assert estimator.diagnostics["frac_invalid_bound"].item() == 0.0  # (compiled only: eagerly it raises)
     bad = batch.clone()
     bad["lower_bound"][1] = torch.nan
-    unbounded = estimator.value_estimate(batch.clone().set("lower_bound", torch.full_like(bound, -torch.inf)),
-                                         next_value=next_value)
+    unbounded = estimator.value_estimate(
+        batch.clone().set("lower_bound", torch.full_like(bound, -torch.inf)), next_value=next_value
+    )
     out = compiled(bad.clone(), next_value=next_value)
     assert torch.equal(out[1], unbounded[1])  # the NaN bound is dropped: row 1 keeps its plain target
     assert torch.equal(out[2:], expected[2:]) and torch.equal(out[0], expected[0])

@@ -1,5 +1,6 @@
 """Episodic Fetch: termination at success vs truncation at the time limit, success in TorchRL's evaluation,
 and hindsight relabelling of real FetchReach data with the env's own compute_reward."""
+
 import gymnasium as gym
 import gymnasium_robotics
 import numpy as np
@@ -16,8 +17,9 @@ from torchrl_lb.trainer.envs import env_factory, goal_reward_fn
 from torchrl_lb.trainer.evaluation import evaluate
 
 gym.register_envs(gymnasium_robotics)
-REACH = EnvConfig(name="FetchReach-v4", gym_module="gymnasium_robotics", goal_env=True,
-                  episodic=True, info_keys=["is_success"])
+REACH = EnvConfig(
+    name="FetchReach-v4", gym_module="gymnasium_robotics", goal_env=True, episodic=True, info_keys=["is_success"]
+)
 
 
 def reach_controller(observation: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -56,9 +58,15 @@ def test_success_rate_reaches_torchrl_evaluation():
     env = env_factory(REACH)()
 
     def act(observation, goal):
-        return torch.as_tensor(np.stack([reach_controller(o, g) for o, g in zip(observation.numpy().reshape(-1, 10),
-                                                                               goal.numpy().reshape(-1, 3))]),
-                               dtype=torch.float32).reshape(*observation.shape[:-1], 4)
+        return torch.as_tensor(
+            np.stack(
+                [
+                    reach_controller(o, g)
+                    for o, g in zip(observation.numpy().reshape(-1, 10), goal.numpy().reshape(-1, 3))
+                ]
+            ),
+            dtype=torch.float32,
+        ).reshape(*observation.shape[:-1], 4)
 
     policy = TensorDictModule(act, ["observation", "desired_goal"], ["action"])
     metrics = evaluate(policy, env, episodes=3, max_steps=50)
@@ -72,8 +80,9 @@ def test_relabelling_real_fetch_data_with_its_compute_reward():
     torch.manual_seed(0)  # the random actions
     data = env.rollout(120, break_when_any_done=False)  # random actions: a few episodes, the last one unfinished
     data["collector", "traj_ids"] = torch.cumsum(data["is_init"].squeeze(-1).long(), 0)
-    rb = HindsightReplayBuffer(goal_reward_fn(REACH), 0.98, her_ratio=1.0, goal_bound=True,
-                               storage=LazyTensorStorage(1000), batch_size=200)
+    rb = HindsightReplayBuffer(
+        goal_reward_fn(REACH), 0.98, her_ratio=1.0, goal_bound=True, storage=LazyTensorStorage(1000), batch_size=200
+    )
     rb.extend(data)
     last_end = int(data["next", "done"].squeeze(-1).nonzero()[-1, 0])
     assert last_end < 119 and len(rb) == last_end + 1 and rb.num_pending == 119 - last_end

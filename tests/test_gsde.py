@@ -1,6 +1,7 @@
 """gSDE exploration for the SAC family (``algo.exploration=gsde``): the noise ``z @ (std * eps)`` on the actor's
 features keeps its matrix ``eps`` across steps and collector batches, draws it again at each episode start and
 every ``gsde_resample_every`` steps, and the losses train the shared ``log_std``; a resumed run is exact."""
+
 import pytest
 import torch
 from torchrl.collectors import Collector
@@ -25,8 +26,9 @@ def _collect(resample_every: int, frames_per_batch: int, batches: int):
     features, head = algo.exploration_policy[0], algo.exploration_policy[1].head
     with torch.no_grad():
         [layer for layer in features.modules() if isinstance(layer, torch.nn.Linear)][0].bias.add_(5.0)
-    collector = Collector(env, algo.exploration_policy, frames_per_batch=frames_per_batch,
-                          total_frames=frames_per_batch * batches)
+    collector = Collector(
+        env, algo.exploration_policy, frames_per_batch=frames_per_batch, total_frames=frames_per_batch * batches
+    )
     data = torch.cat([batch.clone() for batch in collector])
     collector.shutdown()
     with torch.no_grad():
@@ -95,15 +97,28 @@ def test_losses_train_the_shared_log_std(algo, tmp_path):
 def test_gsde_resumes_exactly(tmp_path):
     from test_trainer_resume import _assert_resuming_from_first_checkpoint_logs_the_same
 
-    run = ["algo=sac", *GSDE, "algo.gsde_resample_every=16", "method=lb_dr", *SMOKE[1:], "total_frames=1500",
-           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "checkpoint.keep=100", "eval.every_frames=500"]
+    run = [
+        "algo=sac",
+        *GSDE,
+        "algo.gsde_resample_every=16",
+        "method=lb_dr",
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        "checkpoint.every_frames=500",
+        "checkpoint.keep=100",
+        "eval.every_frames=500",
+    ]
     _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["algo=sac", "env=pendulum", "algo.exploration=gsde", "method=retrace"], "retrace"),
-    (["algo=sac", "env=pendulum", "algo.gsde_resample_every=-1"], "gsde_resample_every"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["algo=sac", "env=pendulum", "algo.exploration=gsde", "method=retrace"], "retrace"),
+        (["algo=sac", "env=pendulum", "algo.gsde_resample_every=-1"], "gsde_resample_every"),
+    ],
+)
 def test_bad_gsde_settings_are_refused(overrides, message):
     from torchrl_lb.trainer.validation import check_config
 
@@ -128,8 +143,17 @@ def test_expln_std_is_sb3s_and_exp_stays_the_default():
     from torchrl_lb.trainer.gsde import GSDEHead
 
     values = torch.tensor([[-3.0, -1.0, 0.0, 0.5, 2.0]]).T  # [latent 5, action 1]
-    sb3 = torch.tensor([[torch.tensor(-3.0).exp(), torch.tensor(-1.0).exp(), 1.0,
-                         torch.tensor(0.5 + 1e-6).log1p() + 1, torch.tensor(2.0 + 1e-6).log1p() + 1]]).T
+    sb3 = torch.tensor(
+        [
+            [
+                torch.tensor(-3.0).exp(),
+                torch.tensor(-1.0).exp(),
+                1.0,
+                torch.tensor(0.5 + 1e-6).log1p() + 1,
+                torch.tensor(2.0 + 1e-6).log1p() + 1,
+            ]
+        ]
+    ).T
     expln, plain = GSDEHead(5, 1, expln=True), GSDEHead(5, 1)
     with torch.no_grad():
         expln.log_std.copy_(values)

@@ -4,6 +4,7 @@ The simulation writes collector-like ``[num_envs, T]`` batches (trajectory ids, 
 batches, terminations and truncations) and keeps every row in a Python list; the checks recompute each
 relabelled row's goal, reward, termination and bound from that list, one row at a time.
 """
+
 from __future__ import annotations
 
 import math
@@ -58,9 +59,18 @@ class GoalTaskSimulation:
                 reward = reference_reward(nxt, env["goal"])
                 terminated = reward == 0.0
                 truncated = not terminated and env["step"] + 1 >= self.limit
-                row = {"id": len(self.rows), "traj": env["traj"], "step": env["step"], "pos": list(env["pos"]),
-                       "next_pos": nxt, "goal": list(env["goal"]), "reward": reward, "terminated": terminated,
-                       "truncated": truncated, "is_init": env["step"] == 0}
+                row = {
+                    "id": len(self.rows),
+                    "traj": env["traj"],
+                    "step": env["step"],
+                    "pos": list(env["pos"]),
+                    "next_pos": nxt,
+                    "goal": list(env["goal"]),
+                    "reward": reward,
+                    "terminated": terminated,
+                    "truncated": truncated,
+                    "is_init": env["step"] == 0,
+                }
                 self.rows.append(row)
                 column.append(row)
                 env["pos"], env["step"] = nxt, env["step"] + 1
@@ -75,11 +85,17 @@ class GoalTaskSimulation:
             return torch.tensor([[row[name] for row in column] for column in columns], dtype=dtype)
 
         pos, nxt, goal = field("pos"), field("next_pos"), field("goal")
-        return transitions(field("terminated", torch.bool), field("reward"), truncated=field("truncated", torch.bool),
-                           traj_ids=field("traj", torch.long), is_init=field("is_init", torch.bool), observation=pos,
-                           next_observation=nxt, entries={"row_id": field("id", torch.long), "achieved_goal": pos,
-                                                          "desired_goal": goal},
-                           next_entries={"achieved_goal": nxt, "desired_goal": goal})
+        return transitions(
+            field("terminated", torch.bool),
+            field("reward"),
+            truncated=field("truncated", torch.bool),
+            traj_ids=field("traj", torch.long),
+            is_init=field("is_init", torch.bool),
+            observation=pos,
+            next_observation=nxt,
+            entries={"row_id": field("id", torch.long), "achieved_goal": pos, "desired_goal": goal},
+            next_entries={"achieved_goal": nxt, "desired_goal": goal},
+        )
 
 
 def episode_rows(sim: GoalTaskSimulation, row: dict) -> list[dict]:
@@ -98,8 +114,9 @@ def reference_return(rows: list[dict], goal: list[float], gamma: float) -> float
     raise AssertionError("the relabelled goal is never reached: it must come from the trajectory itself")
 
 
-def make_buffer(capacity: int = 10_000, *, storage=LazyTensorStorage, rtg: bool = False, batch_size: int = 256,
-                **kwargs):
+def make_buffer(
+    capacity: int = 10_000, *, storage=LazyTensorStorage, rtg: bool = False, batch_size: int = 256, **kwargs
+):
     rb = HindsightReplayBuffer(reward_fn, GAMMA, storage=storage(capacity), batch_size=batch_size, **kwargs)
     if rtg:
         DiscountedReturnToGo(GAMMA).attach(rb)
@@ -149,10 +166,9 @@ def check_relabelled(sample, sim, rb, *, tight: bool, goal_bound: bool, sampled_
             assert bound == -math.inf and int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_NONE
             continue
         assert int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_GOAL
-        true_return = reference_return(episode[step:step + d], goal, GAMMA)
+        true_return = reference_return(episode[step : step + d], goal, GAMMA)
         if tight:
-            first = next(k for k in range(1, d + 1)
-                         if reference_reward(episode[step + k - 1]["next_pos"], goal) == 0.0)
+            first = next(k for k in range(1, d + 1) if reference_reward(episode[step + k - 1]["next_pos"], goal) == 0.0)
             assert bound == pytest.approx(-(1 - GAMMA**first) / (1 - GAMMA), abs=1e-5)
             assert bound >= plain - 1e-5  # never below the plain bound
         else:
@@ -198,7 +214,7 @@ def test_return_bound_survives_only_on_rows_that_keep_their_goal():
         if row["terminated"] or any(r["terminated"] for r in episode_rows(sim, row)):
             # a terminated episode: the stored bound is its discounted return from this row
             episode = episode_rows(sim, row)
-            ret = sum(GAMMA**j * r["reward"] for j, r in enumerate(episode[row["step"]:]))
+            ret = sum(GAMMA**j * r["reward"] for j, r in enumerate(episode[row["step"] :]))
             assert expected == pytest.approx(ret, abs=1e-5)
             assert int(sample[BOUND_KIND_KEY][i]) == BOUND_KIND_RETURN
         else:
@@ -305,8 +321,9 @@ def test_sample_time_transforms_see_the_relabelled_goal():
 def test_prefetching_sampler_thread_never_sees_a_half_written_buffer():
     torch.manual_seed(8)
     sim = GoalTaskSimulation(3, limit=6, seed=11)
-    rb = HindsightReplayBuffer(reward_fn, GAMMA, her_ratio=1.0, goal_bound=True, storage=LazyTensorStorage(60),
-                               batch_size=32, prefetch=3)
+    rb = HindsightReplayBuffer(
+        reward_fn, GAMMA, her_ratio=1.0, goal_bound=True, storage=LazyTensorStorage(60), batch_size=32, prefetch=3
+    )
     fill(rb, sim, iterations=3, steps=6)
     for _ in range(20):  # wraps the 60-slot ring several times while batches are being prefetched
         rb.extend(sim.batch(6))
@@ -489,8 +506,9 @@ def test_a_sample_unit_expands_the_anchors_and_every_record_is_relabelled():
     assert windows
     for window in windows:  # whole windows: consecutive steps of one episode
         rows = [sim.rows[i] for i in window]
-        assert len({r["traj"] for r in rows}) == 1 and [r["step"] for r in rows] == list(range(rows[0]["step"],
-                                                                                              rows[0]["step"] + 3))
+        assert len({r["traj"] for r in rows}) == 1 and [r["step"] for r in rows] == list(
+            range(rows[0]["step"], rows[0]["step"] + 3)
+        )
 
 
 def test_sequence_sample_unit_with_a_prioritized_sampler_is_refused():

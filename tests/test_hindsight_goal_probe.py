@@ -1,6 +1,7 @@
 """docs/results/fetch_push_cpu/probes/hindsight_goal_probe.py: its per-row share of relabelled draws already met, against a loop over every
 draw of two short stored episodes (one whose goal moves, one that stays put), with a distance threshold; and its
 per-window tables, worked out by hand, with a storage whose episodes do not pair up refused."""
+
 from __future__ import annotations
 
 import sys
@@ -25,8 +26,10 @@ def test_met_share_matches_a_loop_over_every_draw():
     steps_left = torch.tensor([4, 3, 2, 1, 3, 2, 1])
     expected = []
     for row in range(7):
-        met = [float(threshold_reward(next_achieved[row], next_achieved[row + d - 1])) == 0.0
-               for d in range(1, int(steps_left[row]) + 1)]
+        met = [
+            float(threshold_reward(next_achieved[row], next_achieved[row + d - 1])) == 0.0
+            for d in range(1, int(steps_left[row]) + 1)
+        ]
         expected.append(sum(met) / len(met))
     shares = hindsight_goal_probe.met_share(next_achieved, steps_left, threshold_reward, chunk=3)
     assert torch.allclose(shares, torch.tensor(expected))
@@ -37,11 +40,17 @@ def stored_episodes() -> TensorDict:
     """Two whole episodes as the hindsight buffer stores them: four steps whose goal moves, three that stay put."""
     achieved = torch.tensor([[0.0], [0.0], [0.01], [0.5], [1.0], [1.0], [1.0]])
     next_achieved = torch.tensor([[0.0], [0.01], [0.5], [0.52], [1.0], [1.0], [1.0]])
-    return TensorDict({
-        "achieved_goal": achieved,
-        "next": {"achieved_goal": next_achieved},
-        "_hindsight": {"step": torch.tensor([0, 1, 2, 3, 0, 1, 2]), "steps_left": torch.tensor([4, 3, 2, 1, 3, 2, 1])},
-    }, batch_size=[7])
+    return TensorDict(
+        {
+            "achieved_goal": achieved,
+            "next": {"achieved_goal": next_achieved},
+            "_hindsight": {
+                "step": torch.tensor([0, 1, 2, 3, 0, 1, 2]),
+                "steps_left": torch.tensor([4, 3, 2, 1, 3, 2, 1]),
+            },
+        },
+        batch_size=[7],
+    )
 
 
 def test_window_stats_per_window_so_far_and_still_episodes():

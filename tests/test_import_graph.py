@@ -1,5 +1,6 @@
 """The package's modules import each other in one direction: no cycle, counting imports made only for type
 checking or inside functions, so that every layer can be read and tested without the ones above it."""
+
 import ast
 from pathlib import Path
 
@@ -29,8 +30,10 @@ def import_graph() -> dict[str, set[str]]:
                 if node.level:
                     base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + [base]).strip(".")
                 if base.split(".")[0] == "torchrl_lb":
-                    imported |= {f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else owner(base)
-                                 for alias in node.names}
+                    imported |= {
+                        f"{base}.{alias.name}" if f"{base}.{alias.name}" in modules else owner(base)
+                        for alias in node.names
+                    }
             elif isinstance(node, ast.Import):
                 imported |= {owner(alias.name) for alias in node.names if alias.name.split(".")[0] == "torchrl_lb"}
         graph[name] = imported - {name}

@@ -1,4 +1,5 @@
 """Interval estimates against hand computations (and the definitions rliable implements)."""
+
 import math
 
 import numpy as np
@@ -63,8 +64,9 @@ def test_improvement_interval():
     better = {"a": np.array([10.0, 11.0, 12.0, 13.0, 14.0])}
     worse = {"a": np.array([0.0, 1.0, 2.0, 3.0, 4.0])}
     assert improvement_interval(better, worse, reps=200) == (1.0, 1.0, 1.0)
-    point, low, high = improvement_interval({"a": np.array([1.0, 3.0, 5.0])}, {"a": np.array([2.0, 4.0, 6.0])},
-                                            reps=500)
+    point, low, high = improvement_interval(
+        {"a": np.array([1.0, 3.0, 5.0])}, {"a": np.array([2.0, 4.0, 6.0])}, reps=500
+    )
     assert point == pytest.approx(3 / 9) and 0.0 <= low <= point <= high <= 1.0 and low < high
 
 
@@ -74,7 +76,8 @@ def test_iqm_curve_is_the_per_step_interval():
     middle, low, high = iqm_curve(curves, reps=300, seed=4)
     for step in range(curves.shape[1]):
         assert (middle[step], low[step], high[step]) == interval(
-            {"a": curves[:, step]}, lambda sample: iqm(sample["a"]), reps=300, seed=4)
+            {"a": curves[:, step]}, lambda sample: iqm(sample["a"]), reps=300, seed=4
+        )
     # By hand: runs [0, 1, 2, 100] and [10, 20, 30, 1000] at two steps -> IQMs 1.5 and 25 (means 25.75, 265).
     by_hand = np.array([[0.0, 10.0], [1.0, 20.0], [2.0, 30.0], [100.0, 1000.0]])
     assert iqm_curve(by_hand, reps=50)[0].tolist() == [1.5, 25.0]

@@ -1,5 +1,6 @@
 """Lower bounding installed into TorchRL's CQLLoss and DiscreteCQLLoss: target, loss value and gradients. The
 conservative regulariser (random and policy actions, seeded by the checks) is left as it is."""
+
 from loss_checks import LossContract
 
 

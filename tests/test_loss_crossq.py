@@ -1,4 +1,5 @@
 """Lower bounding installed into TorchRL's CrossQLoss: target, loss value and gradients."""
+
 from loss_checks import LossContract
 
 

@@ -1,4 +1,5 @@
 """Lower bounding installed into TorchRL's DQNLoss: target, loss value and gradients."""
+
 import math
 
 import torch

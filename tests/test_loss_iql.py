@@ -1,5 +1,6 @@
 """Lower bounding installed into TorchRL's IQLLoss and DiscreteIQLLoss: the Q target r + gamma * V_target(s') is
 bounded; the expectile value loss, which regresses V onto Q(s, a) and has no TD target, is not."""
+
 import math
 
 import pytest

@@ -1,5 +1,6 @@
 """Lower bounding installed into TorchRL's multi-agent QMixerLoss: the target is the team's mixed value, so the
 bound is one per transition, shaped like the global reward; a per-agent bound is refused, not broadcast."""
+
 import pytest
 import torch
 from loss_checks import BATCH, LossContract, build_pair, run

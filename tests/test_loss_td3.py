@@ -1,4 +1,5 @@
 """Lower bounding installed into TorchRL's TD3Loss: target, loss value and gradients."""
+
 from loss_checks import LossContract
 from loss_factories import GAMMA, make_td3
 

@@ -1,5 +1,6 @@
 """lower_bound(loss, ...): what it accepts, what it refuses, the gamma check against the buffer, and the bound's
 way into the losses that select keys before their target."""
+
 import gc
 import math
 import warnings

@@ -1,5 +1,6 @@
 """``algo.lr_end``: the learning rate annealed linearly over the run, as SB3's linear schedule, set from the frame
 count alone; without it the learning rate is constant and the run logs exactly as before."""
+
 import pytest
 from trainer_configs import SMOKE, config, run_logs, train
 
@@ -17,10 +18,12 @@ def test_linear_lr_by_hand():
 
 
 def test_logged_lr_follows_the_schedule_and_is_applied(tmp_path):
-    scheduled = run_logs(train(config(*RUN, "algo.lr=1e-3", "algo.lr_end=1e-4"), run_dir=tmp_path / "s") and
-                         tmp_path / "s")
-    assert scheduled["train/lr"] == [(step, pytest.approx(1e-3 - 9e-4 * step / 600)) for step in (100, 200, 300, 400,
-                                                                                                    500, 600)]
+    scheduled = run_logs(
+        train(config(*RUN, "algo.lr=1e-3", "algo.lr_end=1e-4"), run_dir=tmp_path / "s") and tmp_path / "s"
+    )
+    assert scheduled["train/lr"] == [
+        (step, pytest.approx(1e-3 - 9e-4 * step / 600)) for step in (100, 200, 300, 400, 500, 600)
+    ]
     constant = run_logs(train(config(*RUN, "algo.lr=1e-3"), run_dir=tmp_path / "c") and tmp_path / "c")
     assert "train/lr" not in constant
     # The schedule reaches the optimiser: the losses differ from a constant rate's.

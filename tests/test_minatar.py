@@ -1,6 +1,7 @@
 """MinAtar: the env configs (channel-first float frames, sticky actions off), the determinism each config declares
 (checked against the games themselves), the refusal of lb-DR on the stochastic ones, MinAtar's reference network
 and optimiser, and the trainer on tiny budgets."""
+
 import pytest
 from hydra.errors import ConfigCompositionException
 import torch
@@ -15,8 +16,13 @@ from torchrl_lb.trainer.validation import check_config
 
 pytest.importorskip("minatar")
 
-ENVS = {"Asterix": "minatar_asterix", "Breakout": "minatar_breakout", "Freeway": "minatar_freeway",
-        "Seaquest": "minatar_seaquest", "SpaceInvaders": "minatar_space_invaders"}
+ENVS = {
+    "Asterix": "minatar_asterix",
+    "Breakout": "minatar_breakout",
+    "Freeway": "minatar_freeway",
+    "Seaquest": "minatar_seaquest",
+    "SpaceInvaders": "minatar_space_invaders",
+}
 CHANNELS = {"Asterix": 4, "Breakout": 4, "Freeway": 7, "Seaquest": 10, "SpaceInvaders": 6}
 
 
@@ -68,7 +74,8 @@ def test_breakout_is_deterministic_once_reset_and_the_other_games_are_not():
         # Played long enough for a draw: Freeway redraws its car speeds each time the chicken crosses (keep moving
         # up, action 1), Seaquest spawns its first enemy after a while (random play drowns first: stay, action 0).
         actions = {"Freeway": [1] * 600, "Seaquest": [0] * 500}.get(
-            game, torch.randint(num_actions, (300,), generator=generator).tolist())
+            game, torch.randint(num_actions, (300,), generator=generator).tolist()
+        )
         same, reseeded = _play(name, actions, None), _play(name, actions, 12345)
         parted = len(same) != len(reseeded) or any((a != b).any() for a, b in zip(same, reseeded))
         assert parted == config(f"env={ENVS[game]}").env.stochastic, game
@@ -105,7 +112,12 @@ def test_the_reference_network_and_optimiser():
     assert isinstance(optimizer, torch.optim.RMSprop)
     group = optimizer.param_groups[0]
     assert (group["lr"], group["alpha"], group["eps"], group["momentum"], group["centered"]) == (
-        2.5e-4, 0.95, 0.01, 0.95, True)
+        2.5e-4,
+        0.95,
+        0.01,
+        0.95,
+        True,
+    )
 
 
 def test_network_choices_are_checked():
@@ -123,13 +135,16 @@ def test_network_choices_are_checked():
         build_algorithm(cfg.algo, env_factory(cfg.env)())
 
 
-@pytest.mark.parametrize("experiment, overrides", [
-    ("minatar_dqn", ["method=none"]),
-    ("minatar_dqn", ["method=lb_dr"]),
-    ("minatar_dqn", ["method=nstep_lb_dr"]),
-    ("minatar_dqn", ["env=minatar_seaquest", "method=lb_dr", "method.allow_stochastic=true"]),
-    ("minatar_discrete_sac", ["method=lb_dr"]),
-])
+@pytest.mark.parametrize(
+    "experiment, overrides",
+    [
+        ("minatar_dqn", ["method=none"]),
+        ("minatar_dqn", ["method=lb_dr"]),
+        ("minatar_dqn", ["method=nstep_lb_dr"]),
+        ("minatar_dqn", ["env=minatar_seaquest", "method=lb_dr", "method.allow_stochastic=true"]),
+        ("minatar_discrete_sac", ["method=lb_dr"]),
+    ],
+)
 def test_the_trainer_trains_on_minatar(experiment, overrides, tmp_path):
     cfg = config(f"experiment={experiment}", *SMOKE, *overrides)
     assert cfg.algo.name == ("dqn" if experiment == "minatar_dqn" else "discrete_sac")

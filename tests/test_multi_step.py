@@ -4,6 +4,7 @@ Leaving ``"terminated"`` out of MultiStep's ``done_keys`` makes it gather the fl
 observation it uses, as ``KeepNextTermination`` does; the difference is where the one-step flag goes. The data:
 several envs, episodes ending terminated or truncated (inside the n-step window too) and split across writes.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,14 +30,22 @@ def streams(num_envs: int, steps: int, writes: int, seed: int, terminated_key: s
     next_traj, first, row_id = num_envs, [True] * num_envs, 0
     batches = []
     for _ in range(writes):
-        cols = {k: [[None] * steps for _ in range(num_envs)] for k in
-                ("row", "traj", "init", "reward", "terminated", "truncated")}
+        cols = {
+            k: [[None] * steps for _ in range(num_envs)]
+            for k in ("row", "traj", "init", "reward", "terminated", "truncated")
+        }
         for e in range(num_envs):
             for t in range(steps):
                 terminated = rng.random() < 0.15
                 truncated = not terminated and rng.random() < 0.1
-                values = dict(row=row_id, traj=traj[e], init=first[e], reward=rng.uniform(-1, 1),
-                              terminated=terminated, truncated=truncated)
+                values = dict(
+                    row=row_id,
+                    traj=traj[e],
+                    init=first[e],
+                    reward=rng.uniform(-1, 1),
+                    terminated=terminated,
+                    truncated=truncated,
+                )
                 for k, v in values.items():
                     cols[k][e][t] = v
                 row_id += 1
@@ -44,9 +53,19 @@ def streams(num_envs: int, steps: int, writes: int, seed: int, terminated_key: s
                 if first[e]:
                     traj[e], next_traj = next_traj, next_traj + 1
         obs = torch.randn(num_envs, steps, 2)
-        batches.append(transitions(cols["terminated"], cols["reward"], truncated=cols["truncated"], traj_ids=cols["traj"],
-                                   is_init=cols["init"], observation=obs, next_observation=obs + 1,
-                                   terminated_key=terminated_key, entries={"row_id": torch.tensor(cols["row"])}))
+        batches.append(
+            transitions(
+                cols["terminated"],
+                cols["reward"],
+                truncated=cols["truncated"],
+                traj_ids=cols["traj"],
+                is_init=cols["init"],
+                observation=obs,
+                next_observation=obs + 1,
+                terminated_key=terminated_key,
+                entries={"row_id": torch.tensor(cols["row"])},
+            )
+        )
     return batches
 
 
@@ -72,7 +91,8 @@ def reference_returns(batches) -> dict[int, float]:
     for batch in batches:
         for row in batch.reshape(-1).unbind(0):
             rows.setdefault(int(row["collector", "traj_ids"]), []).append(
-                (int(row["row_id"]), float(row["next", "reward"]), bool(row["next", "terminated"])))
+                (int(row["row_id"]), float(row["next", "reward"]), bool(row["next", "terminated"]))
+            )
     out = {}
     for episode in rows.values():
         if not episode[-1][2]:
@@ -122,7 +142,9 @@ def test_a_termination_key_other_than_terminated_keeps_its_one_step_value():
     and ``n_step_terminated`` is the flag of the n-step next observation."""
     batches = streams(2, 6, writes=6, seed=2, terminated_key="end_of_life")
     ours = fill(multi_step_transforms(N, GAMMA, terminated_key="end_of_life"), batches)[:]
-    reference = fill(multi_step_transforms(N, GAMMA), [b.rename_key_(("next", "end_of_life"), ("next", "terminated"))
-                                                       for b in (b.clone() for b in batches)])[:]
+    reference = fill(
+        multi_step_transforms(N, GAMMA),
+        [b.rename_key_(("next", "end_of_life"), ("next", "terminated")) for b in (b.clone() for b in batches)],
+    )[:]
     assert torch.equal(ours["next", "end_of_life"], reference["next", "terminated"])
     assert torch.equal(ours["next", N_STEP_TERMINATED_KEY], reference["next", N_STEP_TERMINATED_KEY])

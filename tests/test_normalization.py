@@ -1,4 +1,5 @@
 """Running observation statistics: exact mean/std over every row seen, clipping, shared by every copy."""
+
 import torch
 from tensordict import TensorDict
 from torch import nn
@@ -10,8 +11,10 @@ from torchrl_lb.trainer.normalization import RunningNorm
 def test_statistics_match_torch_over_all_batches_and_clip():
     torch.manual_seed(0)
     norm = RunningNorm({"observation": 3, "desired_goal": 2}, clip=5.0)
-    batches = [TensorDict({"observation": torch.randn(4, 7, 3) * 10 + 3, "desired_goal": torch.randn(4, 7, 2)},
-                          [4, 7]) for _ in range(3)]
+    batches = [
+        TensorDict({"observation": torch.randn(4, 7, 3) * 10 + 3, "desired_goal": torch.randn(4, 7, 2)}, [4, 7])
+        for _ in range(3)
+    ]
     for batch in batches:
         norm.update(batch)
     everything = torch.cat([b["observation"].reshape(-1, 3) for b in batches])

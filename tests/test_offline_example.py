@@ -1,5 +1,6 @@
 """Offline lb-DR: the return-to-go of a fixed dataset is computed once, as it is written, and bounds an offline
 loss's (discrete CQL's) TD target; examples/offline_cql.py runs on a tiny budget."""
+
 import math
 
 import torch
@@ -45,15 +46,18 @@ def test_dataset_bounds_are_written_once_and_bound_the_offline_target():
     rb.extend(dataset)
 
     stored = rb.storage.get(slice(0, 600))
-    expected = reference_return_to_go(dataset["next", "reward"].view(-1).tolist(),
-                                      dataset["next", "terminated"].view(-1).tolist(),
-                                      dataset["next", "done"].view(-1).tolist())
+    expected = reference_return_to_go(
+        dataset["next", "reward"].view(-1).tolist(),
+        dataset["next", "terminated"].view(-1).tolist(),
+        dataset["next", "done"].view(-1).tolist(),
+    )
     bound = stored[LOWER_BOUND_KEY].view(-1)
     assert torch.isinf(torch.tensor(expected)).sum() < 600 // 2  # random CartPole episodes: most terminate
     torch.testing.assert_close(bound, torch.tensor(expected, dtype=bound.dtype))
 
-    actor = QValueActor(MLP(in_features=4, out_features=2, num_cells=[32]), in_keys=["observation"],
-                        spec=env.action_spec)
+    actor = QValueActor(
+        MLP(in_features=4, out_features=2, num_cells=[32]), in_keys=["observation"], spec=env.action_spec
+    )
     loss = DiscreteCQLLoss(actor, action_space=env.action_spec, delay_value=True)
     loss.make_value_estimator(gamma=GAMMA)
     lower_bound(loss, rb)

@@ -1,5 +1,6 @@
 """Package metadata fit for a library: compatible ranges (no exact pins), the exact tested stack in
 constraints.txt, plotting and the trainer as extras, and a Requires-Python that every dependency honours."""
+
 import re
 import subprocess
 import sys
@@ -55,8 +56,10 @@ def test_the_library_imports_without_the_extras():
     """The two lines need only the core dependencies: importing torchrl_lb pulls in no extra's package (tqdm is
     left out of the check: torchrl itself imports it when it is installed). CI also runs the two lines from a
     venv holding only the wheel and its core dependencies (.ci/run)."""
-    code = ("import sys, torchrl_lb; "
-            "print(sorted(m for m in ('matplotlib', 'hydra', 'omegaconf', 'gymnasium') if m in sys.modules))")
+    code = (
+        "import sys, torchrl_lb; "
+        "print(sorted(m for m in ('matplotlib', 'hydra', 'omegaconf', 'gymnasium') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"
 

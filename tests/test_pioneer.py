@@ -1,4 +1,5 @@
 """Pioneer Push / PushReach: the goal-env API, determinism, and physics sanity on both backends."""
+
 import gymnasium as gym
 import numpy as np
 import pytest

@@ -1,6 +1,7 @@
 """docs/results/pioneer_push_cpu/probes/pioneer_policy_probe.py: its per-episode summary against TorchRL's own rollout of the same episode, and
 a trained run's policy loaded from the run's checkpoint; docs/results/pioneer_push_cpu/probes/pioneer_critic_probe.py: its return-to-go against
 a loop, and its table from a trained run."""
+
 from __future__ import annotations
 
 import sys
@@ -37,7 +38,8 @@ def test_episode_summary_matches_torchrls_rollout(seed):
     assert summary["success"] == float(rollout["next", "is_success"].any())
     assert summary["cube_moved_m"] == pytest.approx(float(np.linalg.norm(cube1 - cube0)), abs=1e-6)
     assert summary["toward_goal_m"] == pytest.approx(
-        float(np.linalg.norm(cube0 - goal) - np.linalg.norm(cube1 - goal)), abs=1e-6)
+        float(np.linalg.norm(cube0 - goal) - np.linalg.norm(cube1 - goal)), abs=1e-6
+    )
     gaps = (rollout["next", "observation"][:, 0:2] - rollout["next", "observation"][:, 7:9]).norm(dim=-1)
     assert summary["closest_car_cube_m"] == pytest.approx(float(gaps.min()), abs=1e-6)
     assert summary["mean_abs_action"] == pytest.approx(float(rollout["action"].abs().mean()), abs=1e-6)
@@ -48,8 +50,9 @@ def test_episode_summary_matches_torchrls_rollout(seed):
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("pioneer_run")
-    cfg = config("experiment=pioneer_td3_cpu", "env=pioneer_push", "collector=single", "checkpoint.every_frames=200",
-                 *SMOKE)
+    cfg = config(
+        "experiment=pioneer_td3_cpu", "env=pioneer_push", "collector=single", "checkpoint.every_frames=200", *SMOKE
+    )
     train(cfg, run_dir)  # a run writes checkpoints before its end (at 200 frames here), not at it
     return run_dir
 
@@ -57,8 +60,11 @@ def trained_run(tmp_path_factory):
 def test_a_trained_runs_policy_is_loaded_from_its_checkpoint(trained_run):
     _, policy, path = probe.load_policy(trained_run)
     assert path.name == "frames-000000000200"
-    saved = [tensor for name, tensor in torch.load(next(path.glob("components/*-loss/state.pt")),
-                                                    weights_only=True).items() if "actor" in name]
+    saved = [
+        tensor
+        for name, tensor in torch.load(next(path.glob("components/*-loss/state.pt")), weights_only=True).items()
+        if "actor" in name
+    ]
     weights = [value for value in policy.state_dict().values() if value.ndim == 2]
     assert weights and all(any(torch.equal(w, s) for s in saved) for w in weights)
 

@@ -1,6 +1,7 @@
 """``algo.policy_delay`` (TD3's and CrossQ's delayed actor) and ``algo.adam_beta1``: off the actor's turn the
 objective holds no actor term, every actor parameter gets no gradient and Adam leaves it, and its moments, as they
 were; the critics step every update. A delay of 1 is the sum of every term, as before."""
+
 import pytest
 import torch
 from trainer_configs import SMOKE, config, replay_buffer, train
@@ -11,9 +12,15 @@ from torchrl_lb.trainer.algorithms import ACTOR_TERMS, build_algorithm, objectiv
 from torchrl_lb.trainer.envs import env_factory
 
 # every algorithm with an actor, and an env it runs on; ddpg with HER's action penalty (an actor term)
-ACTOR_CRITIC = {"ddpg": ["env=pendulum", "algo.action_l2=0.05"], "td3": ["env=pendulum"], "sac": ["env=pendulum"],
-                "redq": ["env=pendulum"], "crossq": ["env=pendulum"], "discrete_sac": ["env=cartpole"],
-                "sac_gsde": ["env=mountaincar_continuous", "algo.exploration=gsde"]}
+ACTOR_CRITIC = {
+    "ddpg": ["env=pendulum", "algo.action_l2=0.05"],
+    "td3": ["env=pendulum"],
+    "sac": ["env=pendulum"],
+    "redq": ["env=pendulum"],
+    "crossq": ["env=pendulum"],
+    "discrete_sac": ["env=cartpole"],
+    "sac_gsde": ["env=mountaincar_continuous", "algo.exploration=gsde"],
+}
 
 
 def _loss_terms(name: str):
@@ -36,9 +43,15 @@ def _loss_terms(name: str):
 
 
 def test_objective_keeps_every_term_on_the_actors_turn_and_drops_only_the_actors_off_it():
-    losses = {"loss_actor": torch.tensor(1.0), "loss_qvalue": torch.tensor(2.0), "loss_alpha": torch.tensor(4.0),
-              "loss_action_l2": torch.tensor(8.0), "loss_tightening": torch.tensor(16.0), "alpha": torch.tensor(32.0),
-              "entropy": torch.tensor(64.0)}
+    losses = {
+        "loss_actor": torch.tensor(1.0),
+        "loss_qvalue": torch.tensor(2.0),
+        "loss_alpha": torch.tensor(4.0),
+        "loss_action_l2": torch.tensor(8.0),
+        "loss_tightening": torch.tensor(16.0),
+        "alpha": torch.tensor(32.0),
+        "entropy": torch.tensor(64.0),
+    }
     assert float(objective(losses)) == 31.0 == float(objective(losses, actor_step=True))
     assert float(objective(losses, actor_step=False)) == 18.0  # the critic's and a method's penalty
     assert ACTOR_TERMS == {"loss_actor", "loss_alpha", "loss_action_l2"}

@@ -1,4 +1,5 @@
 """Progress output: a tqdm bar for one run, one line per tenth of the run when sweep jobs run in parallel."""
+
 from tqdm import tqdm
 
 from torchrl_lb.trainer.progress import ProgressLines, make_progress, parallel_jobs

@@ -3,6 +3,7 @@
 Real CartPole data from two envs per batch, with terminations and truncations (30-step limit) and episodes
 split across batches, goes through the buffers exactly as the training loop writes it.
 """
+
 import math
 
 import pytest
@@ -30,8 +31,12 @@ def collect(cfg, batches: int = 12, num_envs: int = 2, frames_per_batch: int = 4
     """Writes ``batches`` collector batches into the method's buffer as the loop does; returns the buffer and
     the raw rows per (trajectory id, step)."""
     make = env_factory(cfg.env, num_envs)
-    collector = Collector(make, RandomPolicy(make().action_spec), frames_per_batch=frames_per_batch,
-                          total_frames=batches * frames_per_batch)
+    collector = Collector(
+        make,
+        RandomPolicy(make().action_spec),
+        frames_per_batch=frames_per_batch,
+        total_frames=batches * frames_per_batch,
+    )
     collector.set_seed(0)
     rb, raw = replay_buffer(cfg), {}
     for data in collector:
@@ -47,7 +52,7 @@ def expected_n_step(raw, traj: int, step: int, n: int):
     reward, k = 0.0, 0
     while True:
         row = raw[traj, step + k]
-        reward += GAMMA ** k * float(row["next", "reward"])
+        reward += GAMMA**k * float(row["next", "reward"])
         k += 1
         if k == n or bool(row["next", "done"]):
             return reward, k, row["next", "observation"], bool(row["next", "terminated"])
@@ -78,7 +83,7 @@ def test_n_step_rows_and_target(method):
     install_method(cfg, algo, rb)
     target = algo.loss.value_estimator.value_estimate(stored.clone(), next_value=torch.ones(len(stored), 1))
     k = stored["steps_to_next_obs"].view(-1, 1).float()
-    td = stored["next", "reward"] + GAMMA ** k * (~stored["next", N_STEP_TERMINATED_KEY]).float()
+    td = stored["next", "reward"] + GAMMA**k * (~stored["next", N_STEP_TERMINATED_KEY]).float()
     if method == "nstep_lb_dr":  # the one-step return-to-go bounds the n-step target
         bound = stored[LOWER_BOUND_KEY]
         assert torch.isfinite(bound).sum() > 50
@@ -86,11 +91,18 @@ def test_n_step_rows_and_target(method):
     torch.testing.assert_close(target, td)
 
 
-@pytest.mark.parametrize("method,slice_len,frames_per_batch", [
-    ("td_lambda", 3, 40), ("retrace", 3, 40), ("opt_tight", 11, 40),
-    # 2 envs in 4-step batches: every slice spans the chunks a trajectory is written in (atari_sac_paper: 8 steps)
-    ("td_lambda", 6, 8), ("retrace", 6, 8), ("opt_tight", 11, 8),
-])
+@pytest.mark.parametrize(
+    "method,slice_len,frames_per_batch",
+    [
+        ("td_lambda", 3, 40),
+        ("retrace", 3, 40),
+        ("opt_tight", 11, 40),
+        # 2 envs in 4-step batches: every slice spans the chunks a trajectory is written in (atari_sac_paper: 8 steps)
+        ("td_lambda", 6, 8),
+        ("retrace", 6, 8),
+        ("opt_tight", 11, 8),
+    ],
+)
 def test_sub_trajectories_are_consecutive_steps_of_one_episode(method, slice_len, frames_per_batch):
     cfg = config(*CARTPOLE, f"method={method}", "algo.batch_size=60", f"method.slice_len={slice_len}")
     rb, raw = collect(cfg, batches=480 // frames_per_batch, frames_per_batch=frames_per_batch)
@@ -160,17 +172,27 @@ def test_torchrl_td_lambda_runs_on_past_a_termination_without_done():
 
 def crafted_slices():
     """Two slices of three rows: rewards, flags, Q'(s, a), log pi and log mu by hand."""
-    return transitions([False, False, False, False, False, True], [1.0, 2.0, 3.0, 1.0, 1.0, 1.0],
-                       done=[False, False, True, False, False, True], entries={
-                           "q_taken": torch.tensor([0.5, 1.0, 1.5, 2.0, 2.0, 2.0]),
-                           "log_pi": torch.tensor([0.0, math.log(0.25), math.log(0.8), 0.0, -math.inf, 0.0]),
-                           BEHAVIOUR_LOG_PROB_KEY: torch.tensor([0.0, math.log(0.5), math.log(0.4), 0.0, 0.0, 0.0]),
-                       })
+    return transitions(
+        [False, False, False, False, False, True],
+        [1.0, 2.0, 3.0, 1.0, 1.0, 1.0],
+        done=[False, False, True, False, False, True],
+        entries={
+            "q_taken": torch.tensor([0.5, 1.0, 1.5, 2.0, 2.0, 2.0]),
+            "log_pi": torch.tensor([0.0, math.log(0.25), math.log(0.8), 0.0, -math.inf, 0.0]),
+            BEHAVIOUR_LOG_PROB_KEY: torch.tensor([0.0, math.log(0.5), math.log(0.4), 0.0, 0.0, 0.0]),
+        },
+    )
 
 
 def test_retrace_estimator_by_hand():
-    est = RetraceEstimator(gamma=0.5, value_network=None, lmbda=0.9, slice_len=3,
-                           taken_value=lambda td: td["q_taken"], log_prob=lambda td: td["log_pi"])
+    est = RetraceEstimator(
+        gamma=0.5,
+        value_network=None,
+        lmbda=0.9,
+        slice_len=3,
+        taken_value=lambda td: td["q_taken"],
+        log_prob=lambda td: td["log_pi"],
+    )
     data = crafted_slices()
     out = est.value_estimate(data, next_value=torch.full((6, 1), 2.0)).squeeze(-1)
     y = [2.0, 3.0, 4.0, 2.0, 2.0, 1.0]  # r + 0.5 * 2, the last row terminal
@@ -189,8 +211,9 @@ def test_retrace_estimator_by_hand():
 
 
 def test_optimality_tightening_estimator_and_penalty_by_hand():
-    est = OptimalityTighteningEstimator(gamma=0.5, value_network=None, n_steps=2, slice_len=3,
-                                        taken_value=lambda td: td["q_taken"])
+    est = OptimalityTighteningEstimator(
+        gamma=0.5, value_network=None, n_steps=2, slice_len=3, taken_value=lambda td: td["q_taken"]
+    )
     data = crafted_slices()
     next_value = torch.tensor([4.0, 6.0, 8.0, 1.0, 1.0, 1.0]).view(6, 1)
     target = est.value_estimate(data, next_value=next_value).squeeze(-1)
@@ -211,7 +234,7 @@ def test_optimality_tightening_estimator_and_penalty_by_hand():
     q = torch.tensor([[3.0, 5.5, 0.0, 2.0, 2.5, 1.0]], requires_grad=True)
     penalty = value_bound_penalty(q, lower, upper, coef=4.0)
     # below: 0.75 on row 0; above: 6 on row 2
-    expected = 4.0 * (0.75 ** 2 + 6.0 ** 2) / 6
+    expected = 4.0 * (0.75**2 + 6.0**2) / 6
     assert float(penalty.detach()) == pytest.approx(expected)
 
 
@@ -282,21 +305,24 @@ def test_behaviour_log_prob_is_the_collecting_actors(algo, env_name):
     assert BEHAVIOUR_LOG_PROB_KEY not in build_algorithm(cfg.algo, make()).exploration_policy(make().reset()).keys()
 
 
-@pytest.mark.parametrize("overrides,match", [
-    (("env=pendulum", "algo=td3", "method=retrace"), "log-probability"),
-    (("env=pendulum", "algo=redq", "method=retrace"), "random pair"),
-    (("env=pendulum", "algo=crossq", "method=opt_tight"), "no target networks"),
-    (("env=pendulum", "algo=crossq", "method=q_lb"), "reads the loss's critics"),
-    (("env=pendulum", "algo=redq", "method=nstep_lb_dr"), "steps_to_next_obs"),
-    (("env=pendulum", "algo=redq", "method=nstep"), "gamma \\*\\* n"),
-    (("env=pendulum", "algo=crossq", "method=td_lambda"), "next values its own way"),
-    (("method=nstep", "collector=multi_async"), "multi_sync"),
-    (("method=td_lambda", "method.slice_len=500"), "slice_len"),
-    (("method=opt_tight", "method.n_steps=0"), "n_steps"),
-    (("env=mountaincar", "method=q_lb", "env.stochastic=true"), "deterministic"),
-    (("env=mountaincar", "method=nstep_lb_dr", "env.stochastic=true"), "deterministic"),
-    (("env=mountaincar", "method=td_lambda", "env.terminated_key=end-of-life"), "terminated but not done"),
-])
+@pytest.mark.parametrize(
+    "overrides,match",
+    [
+        (("env=pendulum", "algo=td3", "method=retrace"), "log-probability"),
+        (("env=pendulum", "algo=redq", "method=retrace"), "random pair"),
+        (("env=pendulum", "algo=crossq", "method=opt_tight"), "no target networks"),
+        (("env=pendulum", "algo=crossq", "method=q_lb"), "reads the loss's critics"),
+        (("env=pendulum", "algo=redq", "method=nstep_lb_dr"), "steps_to_next_obs"),
+        (("env=pendulum", "algo=redq", "method=nstep"), "gamma \\*\\* n"),
+        (("env=pendulum", "algo=crossq", "method=td_lambda"), "next values its own way"),
+        (("method=nstep", "collector=multi_async"), "multi_sync"),
+        (("method=td_lambda", "method.slice_len=500"), "slice_len"),
+        (("method=opt_tight", "method.n_steps=0"), "n_steps"),
+        (("env=mountaincar", "method=q_lb", "env.stochastic=true"), "deterministic"),
+        (("env=mountaincar", "method=nstep_lb_dr", "env.stochastic=true"), "deterministic"),
+        (("env=mountaincar", "method=td_lambda", "env.terminated_key=end-of-life"), "terminated but not done"),
+    ],
+)
 def test_impossible_settings_are_refused(overrides, match):
     with pytest.raises(ValueError, match=match):
         check_config(config(*overrides))

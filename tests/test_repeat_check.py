@@ -1,5 +1,6 @@
 """benchmarks/repeat_check.py: which logged series two runs disagree on, against hand-made logs (wall-clock
 rates left out, a series one run lacks, a step only one run logged)."""
+
 from __future__ import annotations
 
 import sys
@@ -25,5 +26,8 @@ def test_names_the_series_and_first_steps_that_differ(tmp_path):
     assert "perf/frames_per_s" not in first
     assert first["train/loss_value"] == {100: "1.0", 200: "0.5", 300: "0.5"}
     assert repeat_check.differences(first, second) == {
-        "eval/success_rate": [200], "train/loss_value": [200, 300], "train/q_value": [100]}
+        "eval/success_rate": [200],
+        "train/loss_value": [200, 300],
+        "train/q_value": [100],
+    }
     assert repeat_check.differences(first, first) == {}

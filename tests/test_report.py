@@ -1,12 +1,22 @@
 """The report tool on small synthetic logs, its table checked against a hand computation."""
+
 from pathlib import Path
 
 import pytest
 
 import numpy as np
 
-from torchrl_lb.report import (baseline_table, export_runs, interval_means, interval_table, load_diagnostics, load_runs,
-                              main, mean_curve, summary_table)
+from torchrl_lb.report import (
+    baseline_table,
+    export_runs,
+    interval_means,
+    interval_table,
+    load_diagnostics,
+    load_runs,
+    main,
+    mean_curve,
+    summary_table,
+)
 
 
 def _run(root: Path, method: str, seed: int, rows: list[tuple[int, float]]) -> None:
@@ -31,7 +41,7 @@ def test_table_against_hand_computation(sweep):
     assert len(runs) == 4
     steps, mean, std = mean_curve([r for r in runs if r.method == "lb_dr"])
     assert steps.tolist() == [100, 200] and mean.tolist() == [6.0, 32.0]
-    assert std.tolist() == pytest.approx([2 ** 0.5, 8 ** 0.5])  # ddof=1: [5, 7] and [30, 34]
+    assert std.tolist() == pytest.approx([2**0.5, 8**0.5])  # ddof=1: [5, 7] and [30, 34]
     table = summary_table(runs, threshold=12.0)
     # lb_dr: mean 6 at 100, 32 at 200; seeds reach 12 at 200 and 200. none: mean 1, 12, 22; seeds at 300, 200.
     assert "| lb_dr | 2 | 200 | 32.00 +- 2.83 | 200 | 200 (2/2 seeds reach it) |" in table
@@ -72,8 +82,13 @@ def test_tasks_get_their_own_tables_panels_and_diagnostic_figures(tmp_path, caps
     ret = "eval/success_rate"
     _task_run(tmp_path, "Push", "her", 0, {ret: [(10, 0.0), (20, 0.2), (30, 0.4)], "train/q_value": [(10, -3.0)]})
     _task_run(tmp_path, "Push", "her", 1, {ret: [(10, 0.0), (20, 0.4), (30, 0.6)]})
-    _task_run(tmp_path, "Push", "lb_gd", 0, {ret: [(10, 0.2), (20, 0.6), (30, 0.8)],
-                                             "lower_bound/frac_goal_bound_higher": [(10, 0.1), (20, 0.05)]})
+    _task_run(
+        tmp_path,
+        "Push",
+        "lb_gd",
+        0,
+        {ret: [(10, 0.2), (20, 0.6), (30, 0.8)], "lower_bound/frac_goal_bound_higher": [(10, 0.1), (20, 0.05)]},
+    )
     _task_run(tmp_path, "Slide", "her", 0, {ret: [(10, 0.1), (20, 0.1)]})
     _task_run(tmp_path, "Slide", "lb_gd", 0, {ret: [(10, 0.0), (20, 0.05)]})
     runs = load_runs(tmp_path, ret)
@@ -110,7 +125,8 @@ def test_interval_table_against_hand_computation(tmp_path):
     assert "| 0.84 [" in row
     # none: finals -200, -200, -150, -200 -> IQM of the middle two: -200.
     assert next(line for line in table.splitlines() if line.startswith("| none |")).startswith(
-        "| none | 4 | -187.50 +- 25.00 | -200.00 [")
+        "| none | 4 | -187.50 +- 25.00 | -200.00 ["
+    )
 
 
 def test_interval_table_on_the_mean_over_evaluations(tmp_path):
@@ -129,29 +145,41 @@ def test_exported_runs_rebuild_the_same_tables(tmp_path, capsys):
     sweep, export = tmp_path / "sweep", tmp_path / "export"
     for seed in (0, 1):
         for method, shift in (("none", 0.0), ("lb_dr", 5.0)):
-            _task_run(sweep, "Acrobot-v1", method, seed, {
-                "eval/return": [(10, -200.0 + shift), (20, -100.0 + shift + seed)],
-                "eval/length": [(10, 200.0), (20, 100.0)],
-                "train/q_value": [(5, -1.0), (10, -2.0), (15, -3.0), (20, -4.0 - seed)],
-                "train/loss": [(5, 1.0), (10, 0.5)],
-                "lower_bound/frac_bound_higher": [(5, 0.0), (10, 0.1), (15, 0.2), (20, 0.3)],
-            })
+            _task_run(
+                sweep,
+                "Acrobot-v1",
+                method,
+                seed,
+                {
+                    "eval/return": [(10, -200.0 + shift), (20, -100.0 + shift + seed)],
+                    "eval/length": [(10, 200.0), (20, 100.0)],
+                    "train/q_value": [(5, -1.0), (10, -2.0), (15, -3.0), (20, -4.0 - seed)],
+                    "train/loss": [(5, 1.0), (10, 0.5)],
+                    "lower_bound/frac_bound_higher": [(5, 0.0), (10, 0.1), (15, 0.2), (20, 0.3)],
+                },
+            )
     main([str(sweep), "--threshold", "-150", "--export-runs", str(export)])
     table = (sweep / "summary.md").read_text()
     assert "runs exported: 4" in capsys.readouterr().out
     run = export / "Acrobot-v1_lb_dr_seed1"
     assert sorted(p.relative_to(run).as_posix() for p in run.rglob("*.csv")) == [
-        "logs/scalars/eval/length.csv", "logs/scalars/eval/return.csv", "logs/scalars/lower_bound/frac_bound_higher.csv",
-        "logs/scalars/train/q_value.csv"]  # train/loss is no diagnostic the report draws
+        "logs/scalars/eval/length.csv",
+        "logs/scalars/eval/return.csv",
+        "logs/scalars/lower_bound/frac_bound_higher.csv",
+        "logs/scalars/train/q_value.csv",
+    ]  # train/loss is no diagnostic the report draws
     # Whole eval curves; the diagnostics as their means over each interval up to an evaluation: (-1 - 2) / 2 at
     # 10, (-3 - 5) / 2 at 20.
     assert (run / "logs/scalars/eval/return.csv").read_text() == "10,-195.0\n20,-94.0\n"
     assert (run / "logs/scalars/train/q_value.csv").read_text() == "10,-1.5\n20,-4.0\n"
     assert (run / "logs/scalars/lower_bound/frac_bound_higher.csv").read_text() == "10,0.05\n20,0.25\n"
+
     # The figures draw what was exported, so a report rebuilt from the export draws the same diagnostics.
     def drawn(root):
-        return {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values))
-                for r in load_diagnostics(root, "train/q_value")}
+        return {
+            (r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_diagnostics(root, "train/q_value")
+        }
+
     assert drawn(export) == drawn(sweep) and len(drawn(sweep)) == 4
     reread = {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_runs(export)}
     assert reread == {(r.task, r.method, r.seed, tuple(r.steps), tuple(r.values)) for r in load_runs(sweep)}

@@ -5,6 +5,7 @@ spec says it must be (float tolerance, ``-inf == -inf``), across buffer classes,
 attaching the transform, batch layouts, ring-buffer wrap-around, reward floors, MultiStep, checkpoint
 round trips and bad input.
 """
+
 from __future__ import annotations
 
 import copy
@@ -380,9 +381,7 @@ def test_multistep_one_step_returns(seed, order, tmp_path):
     attach = "compose" if seed % 3 else "append"
     rng = random.Random(seed + 5000)
     layout = "t" if seed % 2 else "nt"
-    lay = generate_layout(
-        seed + 5000, layout=layout, first_T_extra=n if layout == "nt" else 0, permute_nt_rows=False
-    )
+    lay = generate_layout(seed + 5000, layout=layout, first_T_extra=n if layout == "nt" else 0, permute_nt_rows=False)
     floor = lay.floor(rng.choice([None, -1.0, 0.0]))
     # what MultiStep hands on, to size the storage
     pre = MultiStepDelay(n)
@@ -495,9 +494,21 @@ def test_good_gamma(gamma):
     rb = TensorDictReplayBuffer(storage=LazyTensorStorage(8), batch_size=3)
     DiscountedReturnToGo(gamma).attach(rb)
     done = torch.tensor([False, False, True]).unsqueeze(-1)
-    rb.extend(TensorDict({"observation": torch.zeros(3, 1), "is_init": torch.tensor([True, False, False]).unsqueeze(-1),
-                          "next": {"reward": torch.tensor([[1.0], [2.0], [4.0]]), "done": done, "terminated": done,
-                                   "truncated": torch.zeros(3, 1, dtype=torch.bool)}}, [3]))
+    rb.extend(
+        TensorDict(
+            {
+                "observation": torch.zeros(3, 1),
+                "is_init": torch.tensor([True, False, False]).unsqueeze(-1),
+                "next": {
+                    "reward": torch.tensor([[1.0], [2.0], [4.0]]),
+                    "done": done,
+                    "terminated": done,
+                    "truncated": torch.zeros(3, 1, dtype=torch.bool),
+                },
+            },
+            [3],
+        )
+    )
     stored = rb.storage.get(slice(0, 3))[LOWER_BOUND_KEY].squeeze(-1).double()
     g = float(gamma)
     exact = torch.tensor([1 + 2 * g + 4 * g * g, 2 + 4 * g, 4.0], dtype=torch.float64)
@@ -831,7 +842,6 @@ def test_long_episodes(n_envs, gamma, floor, cap, tmp_path):
     assert len(rb) == min(cap, sum(b.n_items for b in batches))
 
 
-
 # --------------------------------------------------------------------------------------------------
 # guards: misuse that would silently write wrong bounds must fail loudly
 # --------------------------------------------------------------------------------------------------
@@ -1066,7 +1076,9 @@ def test_never_terminating_task_warns_once(monkeypatch):
         rb.extend(truncated)  # once only
     # with a floor, or once an episode has terminated, no warning
     for floor, td in ((-1.0, truncated), (None, _td1([-1.0], [True], [True]))):
-        rb = attached(ReplayBuffer(storage=LazyTensorStorage(50), transform=DiscountedReturnToGo(0.5, reward_floor=floor)))
+        rb = attached(
+            ReplayBuffer(storage=LazyTensorStorage(50), transform=DiscountedReturnToGo(0.5, reward_floor=floor))
+        )
         rb.extend(td)
         with warnings.catch_warnings():
             warnings.simplefilter("error")
@@ -1186,9 +1198,11 @@ def test_end_episodes_closes_pending_as_truncated(floor):
 @pytest.mark.parametrize("how", ["state_dict", "dumps"])
 def test_end_episodes_right_after_a_restore(how, tmp_path):
     """A restored buffer closes its pending episodes with the floor before any new write."""
+
     def fresh():
-        return attached(ReplayBuffer(storage=LazyTensorStorage(10),
-                                     transform=DiscountedReturnToGo(0.5, reward_floor=-1.0)))
+        return attached(
+            ReplayBuffer(storage=LazyTensorStorage(10), transform=DiscountedReturnToGo(0.5, reward_floor=-1.0))
+        )
 
     rb = fresh()
     rb.extend(_td1([1.0, 2.0], [False, False], [False, False], traj=[3, 3]))

@@ -4,6 +4,7 @@ The bookkeeping runs in the buffer's writer, inside ``ReplayBuffer.extend``'s wr
 back-fill it triggers are one step for every other thread. The expected bound of every transition comes from
 an independent plain-Python computation over the episodes each thread generated.
 """
+
 from __future__ import annotations
 
 import math
@@ -59,8 +60,9 @@ class EnvStream:
                     self.episodes[env] = self._new_episode()
         traj, reward, uid, done, terminated = zip(*rows)
         done, terminated = torch.tensor(done), torch.tensor(terminated)
-        return transitions(terminated, reward, truncated=done & ~terminated, traj_ids=traj,
-                           entries={"uid": torch.tensor(uid)})
+        return transitions(
+            terminated, reward, truncated=done & ~terminated, traj_ids=traj, entries={"uid": torch.tensor(uid)}
+        )
 
     def unfinished(self) -> None:
         """Episodes still running when the stream stops have no bound."""
@@ -81,8 +83,11 @@ def _check_stored(rb, expected):
     stored = rb.storage[:]
     got = stored[LOWER_BOUND_KEY].reshape(-1).double().tolist()
     want = [expected[u] for u in stored["uid"].tolist()]
-    bad = [(u, g, w) for u, g, w in zip(stored["uid"].tolist(), got, want)
-           if not (g == w or (math.isfinite(w) and abs(g - w) <= 1e-5 * max(1.0, abs(w))))]
+    bad = [
+        (u, g, w)
+        for u, g, w in zip(stored["uid"].tolist(), got, want)
+        if not (g == w or (math.isfinite(w) and abs(g - w) <= 1e-5 * max(1.0, abs(w))))
+    ]
     assert not bad, f"{len(bad)} of {len(got)} stored bounds are wrong, e.g. (uid, stored, true) {bad[:5]}"
 
 
@@ -128,7 +133,8 @@ def test_prefetching_sampler_never_sees_a_half_written_back_fill(fast_thread_swi
         for traj, uid in zip(batch["collector", "traj_ids"].tolist(), batch["uid"].tolist()):
             episode_of[uid] = traj
     rb = DiscountedReturnToGo(GAMMA).attach(
-        TensorDictReplayBuffer(storage=LazyTensorStorage(400), batch_size=256, prefetch=3))
+        TensorDictReplayBuffer(storage=LazyTensorStorage(400), batch_size=256, prefetch=3)
+    )
     rb.extend(batches[0])
     done = threading.Event()
 

@@ -1,5 +1,6 @@
 """benchmarks/run_tables.py: its cells against values worked out by hand from small logged CSVs, including a step
 logged twice (a resumed run), a run that stopped early, and a diagnostic the run did not log."""
+
 from __future__ import annotations
 
 import sys
@@ -27,8 +28,13 @@ def test_cells_match_the_logged_values(tmp_path):
     assert abs(run_tables.window_mean(goal, 0, 100) - 0.02) < 1e-12  # (0, 100]: 0.01 and 0.03
     assert run_tables.window_mean(goal, 150, 200) is None
 
-    text = run_tables.tables([full, short], [100, 200, 300], metric="eval/success_rate",
-                             diagnostics=["lower_bound/frac_goal_bound_higher"], window=100)
+    text = run_tables.tables(
+        [full, short],
+        [100, 200, 300],
+        metric="eval/success_rate",
+        diagnostics=["lower_bound/frac_goal_bound_higher"],
+        window=100,
+    )
     lines = text.splitlines()
     assert "| full | 0.10 | 0.40 | 0.50 | 0.333 (3) |" in lines
     assert "| short | 0.30 |  |  | 0.300 (1) |" in lines  # stopped at 100: no later cells

@@ -5,6 +5,7 @@ The records (``tests/data/fixed_seed_logs.json``, ``composed_configs.json``) are
 ``benchmarks/record_runs.py`` (``make fixtures``), which runs the cases through the command line. A change that
 alters a run or a bundle on purpose re-records them, and the diff of ``tests/data/`` is reviewed with it.
 """
+
 import json
 import sys
 

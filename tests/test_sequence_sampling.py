@@ -5,6 +5,7 @@ trajectory is stored as ``T``-row chunks interleaved with the other envs' chunks
 simulation that knows every row: the rows of each episode in time order, by a row id stored with them. A
 sampled slice must be ``slice_len`` consecutive rows of one episode that are all still stored.
 """
+
 from __future__ import annotations
 
 import random
@@ -62,7 +63,7 @@ class ChunkedEpisodes:
         out = set()
         for rows in self.episodes.values():
             for start in range(len(rows) - slice_len + 1):
-                window = tuple(rows[start:start + slice_len])
+                window = tuple(rows[start : start + slice_len])
                 if all(row in alive for row in window):
                     out.add(window)
         return out
@@ -87,9 +88,16 @@ def check_batch(batch: TensorDict, sim: ChunkedEpisodes, windows: set, slice_len
     return found
 
 
-@pytest.mark.parametrize("num_envs,steps,slice_len,storage", [
-    (2, 4, 6, "tensor"), (2, 4, 11, "tensor"), (3, 2, 5, "tensor"), (1, 3, 4, "tensor"), (2, 4, 6, "memmap"),
-])
+@pytest.mark.parametrize(
+    "num_envs,steps,slice_len,storage",
+    [
+        (2, 4, 6, "tensor"),
+        (2, 4, 11, "tensor"),
+        (3, 2, 5, "tensor"),
+        (1, 3, 4, "tensor"),
+        (2, 4, 6, "memmap"),
+    ],
+)
 def test_slices_span_chunks_and_follow_episodes_through_the_ring(num_envs, steps, slice_len, storage, tmp_path):
     """Flattened env-major writes of short chunks, a ring of a size no chunk divides (it wraps mid-episode):
     every slice is a stored run of one episode, and over many samples most such runs come up."""
@@ -134,8 +142,11 @@ def test_without_fragmented_the_chunks_were_the_trajectories():
     """What this replaced: TorchRL's SliceSampler without ``fragmented`` cuts trajectories at every chunk of the
     flattened env-major writes, so slices longer than a chunk cannot be drawn at all."""
     sim = ChunkedEpisodes(2, seed=1, max_len=40)
-    rb = TensorDictReplayBuffer(storage=LazyTensorStorage(200), batch_size=12, sampler=SliceSampler(
-        slice_len=6, traj_key=("collector", "traj_ids"), strict_length=True))
+    rb = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(200),
+        batch_size=12,
+        sampler=SliceSampler(slice_len=6, traj_key=("collector", "traj_ids"), strict_length=True),
+    )
     for _ in range(10):
         rb.extend(sim.batch(4))
     with pytest.raises(RuntimeError, match="sufficient length"):
@@ -153,10 +164,19 @@ def test_which_slices_a_seed_draws_follows_the_values_of_the_trajectory_ids():
     rows under ids that TorchRL's workers drew from their pool in another order give other samples under one
     seed. (If TorchRL ever packs by position instead, this fails: the renumbering is then no longer needed for
     repeatable runs, and BENCHMARKS.md should say so.)"""
+
     def draw(ids: list[int]) -> list[float]:
         rb = TensorDictReplayBuffer(storage=LazyTensorStorage(16), batch_size=6, sampler=sequence_sampler(3))
-        rb.extend(TensorDict({"row": torch.arange(10.0), ("collector", "traj_ids"): torch.tensor(ids),
-                              "step_count": torch.tensor([0, 1, 2, 3, 4] * 2)}, [10]))
+        rb.extend(
+            TensorDict(
+                {
+                    "row": torch.arange(10.0),
+                    ("collector", "traj_ids"): torch.tensor(ids),
+                    "step_count": torch.tensor([0, 1, 2, 3, 4] * 2),
+                },
+                [10],
+            )
+        )
         torch.manual_seed(0)
         return rb.sample()["row"].tolist()
 

@@ -1,4 +1,5 @@
 """Tests for torchrl_lb.tabular: Theorem 1 on finite MDPs, the chain speed-up, and Appendix A.6."""
+
 from __future__ import annotations
 
 import functools
@@ -246,9 +247,7 @@ def test_bad_shapes_and_probabilities_are_rejected() -> None:
         discounted_return_bound(mdp, torch.zeros(3))
 
 
-def _td0_on_appendix_a6(
-    lower_bounded: bool, gamma: float, episodes: int = 4000
-) -> tuple[float, float]:
+def _td0_on_appendix_a6(lower_bounded: bool, gamma: float, episodes: int = 4000) -> tuple[float, float]:
     """Tabular TD(0) on the MDP of Appendix A.6, optionally with lb-DR's bounded target.
 
     S0 -> S1 with reward 0, then S1 -> terminal with reward +2 or -2 (1/2 each). The target

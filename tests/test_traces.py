@@ -1,4 +1,5 @@
 """Retrace targets and optimality-tightening bounds: hand computations, and step-by-step loops as references."""
+
 import math
 
 import pytest
@@ -90,13 +91,13 @@ def tightening_loop(r, v, q, term, done, gamma, n):
                 ret += gamma ** (m - 1) * float(r[i, j])
                 boot = 0.0 if term[i, j] else float(v[i, j])
                 if m >= 2:
-                    lower[i, s] = max(lower[i, s], ret + gamma ** m * boot)
+                    lower[i, s] = max(lower[i, s], ret + gamma**m * boot)
             for m in range(2, n + 2):  # look back: row k = s - m bounds row s
                 k = s - m
                 if k < 0 or bool(done[i, k:s].any()):
                     break
                 partial = sum(gamma ** (x - k) * float(r[i, x]) for x in range(k, s))
-                upper[i, s] = min(upper[i, s], (float(q[i, k]) - partial) / gamma ** m)
+                upper[i, s] = min(upper[i, s], (float(q[i, k]) - partial) / gamma**m)
     return lower, upper
 
 

@@ -1,6 +1,7 @@
 """The trainer's TorchRL checkpoints: rotation (``checkpoint.keep``), integrity (a missing, truncated or altered file
 refuses the resume and is named), the config check (which keys changed), and the collector's trajectory-id pool
 (after a resume, new trajectories get ids that no stored row has)."""
+
 import hashlib
 import json
 import pickle
@@ -139,11 +140,15 @@ def test_a_crafted_prefetch_pickle_is_refused_unread(run_copy, tmp_path):
     with pytest.raises(CheckpointError) as refused:
         train(config(*RUN, f"resume={run_copy}"))
     assert not marker.exists()  # the payload never ran
-    assert re.search(r"cannot be resumed: .*prefetch\.pkl is not the prefetch state of a buffer that does not "
-                     r"prefetch", str(refused.value))
+    assert re.search(
+        r"cannot be resumed: .*prefetch\.pkl is not the prefetch state of a buffer that does not "
+        r"prefetch",
+        str(refused.value),
+    )
     with pytest.raises(CheckpointError, match=r"prefetch\.pkl is not the prefetch state"):  # nor loaded directly
         VerifiedCheckpoint(buffer=TensorDictReplayBuffer(storage=LazyTensorStorage(10))).load(
-            _checkpoints(run_copy)[-1], components=["buffer"], verify=False)
+            _checkpoints(run_copy)[-1], components=["buffer"], verify=False
+        )
     assert not marker.exists()
 
 
@@ -194,7 +199,9 @@ def test_changed_config_is_refused_naming_the_keys_before_loading(run_copy):
 
 def test_config_differences_name_added_and_removed_keys():
     assert config_differences({"a": {"b": 1, "c": 2}}, {"a": {"b": 1, "d": 3}}) == [
-        "a.c: 2 -> <absent>", "a.d: <absent> -> 3"]
+        "a.c: 2 -> <absent>",
+        "a.d: <absent> -> 3",
+    ]
 
 
 def test_resume_removes_leftovers_accepts_another_keep_and_gives_new_trajectories_new_ids(run_copy):
@@ -225,9 +232,16 @@ def test_collector_state_restores_the_trajectory_id_pool(tmp_path):
         return torch.cat([next(iterator)["collector", "traj_ids"].reshape(-1) for _ in range(batches)])
 
     def collector(frames_done: int):
-        return make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
-                              total_frames=cfg.total_frames, init_random_frames=cfg.algo.init_random_frames,
-                              seed=cfg.seed, frames_done=frames_done)
+        return make_collector(
+            cfg.collector,
+            cfg.env,
+            algo,
+            frames_per_batch=cfg.algo.frames_per_batch,
+            total_frames=cfg.total_frames,
+            init_random_frames=cfg.algo.init_random_frames,
+            seed=cfg.seed,
+            frames_done=frames_done,
+        )
 
     first = collector(0)
     stored = ids_of(first, 3)
@@ -255,8 +269,15 @@ def test_a_checkpoint_without_a_component_the_run_needs_is_refused_by_name(tmp_p
 
 def test_the_trajectory_numbering_round_trips_through_a_checkpoint(tmp_path):
     numbering = ArrivalOrderTrajIds()
-    numbering(TensorDict({("collector", "traj_ids"): torch.tensor([[4, 4], [9, 9]]),
-                          ("next", "done"): torch.tensor([[[False], [False]], [[False], [True]]])}, [2, 2]))
+    numbering(
+        TensorDict(
+            {
+                ("collector", "traj_ids"): torch.tensor([[4, 4], [9, 9]]),
+                ("next", "done"): torch.tensor([[[False], [False]], [[False], [True]]]),
+            },
+            [2, 2],
+        )
+    )
     path = VerifiedCheckpoint(traj_ids=numbering).save(tmp_path / "checkpoint")
     restored = ArrivalOrderTrajIds()
     VerifiedCheckpoint(traj_ids=restored).load(path)

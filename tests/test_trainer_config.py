@@ -1,4 +1,5 @@
 """Config composition and the clear errors for impossible combinations, before any training."""
+
 import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf.errors import ConfigAttributeError
@@ -10,7 +11,11 @@ from torchrl_lb.trainer.validation import check_config
 def test_defaults_compose():
     cfg = config()
     assert (cfg.env.name, cfg.algo.name, cfg.method.name, cfg.logger.kind, cfg.collector.kind) == (
-        "CartPole-v1", "dqn", "none", "csv", "single"
+        "CartPole-v1",
+        "dqn",
+        "none",
+        "csv",
+        "single",
     )
     assert config("method=lb_dr", "method.alpha=0.5").method.alpha == 0.5
 
@@ -18,10 +23,20 @@ def test_defaults_compose():
 def test_experiment_bundles_compose():
     cfg = config("experiment=mountaincar_dqn", "method=lb_dr")
     assert (cfg.env.name, cfg.algo.name, cfg.algo.lr, cfg.algo.lr_end, cfg.total_frames) == (
-        "MountainCar-v0", "dqn", 4e-3, 0.0, 120000)
+        "MountainCar-v0",
+        "dqn",
+        4e-3,
+        0.0,
+        120000,
+    )
     assert cfg.method.name == "lb_dr"
     cfg = config("experiment=mountaincar_continuous_td3")
-    assert (cfg.env.name, cfg.algo.name, cfg.algo.noise, cfg.algo.sigma_init) == ("MountainCarContinuous-v0", "td3", "ou", 0.5)
+    assert (cfg.env.name, cfg.algo.name, cfg.algo.noise, cfg.algo.sigma_init) == (
+        "MountainCarContinuous-v0",
+        "td3",
+        "ou",
+        0.5,
+    )
 
 
 def test_typos_fail_with_hydra_errors():
@@ -69,14 +84,25 @@ def test_hindsight_methods_need_every_env_in_every_batch(collector, tmp_path):
     for method in ("her", "lb_gd", "lb_dr_gd"):  # refused by them all; Ray with sync gathers every worker's batch
         with pytest.raises(ValueError, match="needs every env in every batch"):
             check_config(config("experiment=fetch_ddpg_cpu", "env=fetch_reach", f"method={method}", *collector))
-        check_config(config("experiment=fetch_ddpg_cpu", "env=fetch_reach", f"method={method}", "collector=ray",
-                            "collector.sync=true"))
+        check_config(
+            config(
+                "experiment=fetch_ddpg_cpu",
+                "env=fetch_reach",
+                f"method={method}",
+                "collector=ray",
+                "collector.sync=true",
+            )
+        )
 
 
 def test_fetch_bundles_compose():
     cfg = config("experiment=fetch_ddpg_paper", "env=fetch_slide", "method=lb_dr_gd", "method.tight=true")
     assert (cfg.env.name, cfg.algo.batch_size, cfg.algo.updates_per_batch, cfg.algo.target_update_every) == (
-        "FetchSlide-v4", 5000, 40, 40)
+        "FetchSlide-v4",
+        5000,
+        40,
+        40,
+    )
     assert (cfg.algo.gamma, cfg.algo.random_eps, cfg.algo.action_l2, cfg.algo.obs_norm) == (0.98, 0.3, 0.05, True)
     assert cfg.collector.num_workers * cfg.collector.num_envs * 50 == cfg.algo.frames_per_batch  # 38 envs x 50
     cpu = config("experiment=fetch_ddpg_cpu", "env=fetch_pick_and_place")

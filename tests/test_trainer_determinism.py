@@ -1,4 +1,5 @@
 """The same seed and config on CPU give identical logged metrics."""
+
 from trainer_configs import SMOKE, config, run_logs, train
 
 

@@ -1,13 +1,20 @@
 """The Fetch pipeline end to end on FetchReach for a few hundred frames, with every method."""
+
 import pytest
 from trainer_configs import SMOKE, config, train
 
 
-
 @pytest.mark.parametrize("method", ["none", "her", "lb_dr", "lb_gd", "lb_dr_gd"])
 def test_fetch_reach_smoke_run(method, tmp_path):
-    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_reach", f"method={method}", "collector=single", *SMOKE,
-                 "algo.updates_per_batch=3", "algo.target_update_every=2")
+    cfg = config(
+        "experiment=fetch_ddpg_cpu",
+        "env=fetch_reach",
+        f"method={method}",
+        "collector=single",
+        *SMOKE,
+        "algo.updates_per_batch=3",
+        "algo.target_update_every=2",
+    )
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 400 and 0.0 <= metrics["eval/success_rate"] <= 1.0
     assert metrics["train/loss_action_l2"] > 0
@@ -46,8 +53,15 @@ def test_action_penalty_reaches_the_losss_actor_parameters():
 @pytest.mark.parametrize("method", ["her", "lb_gd", "lb_dr_gd"])
 @pytest.mark.parametrize("backend", ["mujoco", "pybullet"])
 def test_pioneer_push_smoke_run(backend, method, tmp_path):
-    cfg = config("experiment=pioneer_td3_cpu", "env=pioneer_push", f"env.make_kwargs.backend={backend}",
-                 f"method={method}", "collector=single", *SMOKE, "algo.updates_per_batch=3")
+    cfg = config(
+        "experiment=pioneer_td3_cpu",
+        "env=pioneer_push",
+        f"env.make_kwargs.backend={backend}",
+        f"method={method}",
+        "collector=single",
+        *SMOKE,
+        "algo.updates_per_batch=3",
+    )
     assert (cfg.algo.name, cfg.method.her_ratio, cfg.algo.policy_noise) == ("td3", 0.5, 0.0)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] == 400 and 0.0 <= metrics["eval/success_rate"] <= 1.0
@@ -65,8 +79,16 @@ def _fetch_algorithm_and_batch(algo_name: str):
     from trainer_configs import replay_buffer
 
     torch.manual_seed(0)
-    cfg = config("experiment=fetch_ddpg_cpu", "env=fetch_push", "method=her", f"algo={algo_name}",
-                 "algo.action_l2=0.05", "algo.obs_norm=true", "algo.random_eps=0.3", "algo.batch_size=64")
+    cfg = config(
+        "experiment=fetch_ddpg_cpu",
+        "env=fetch_push",
+        "method=her",
+        f"algo={algo_name}",
+        "algo.action_l2=0.05",
+        "algo.obs_norm=true",
+        "algo.random_eps=0.3",
+        "algo.batch_size=64",
+    )
     make = env_factory(cfg.env)
     algo = build_algorithm(cfg.algo, make())
     rb = replay_buffer(cfg)
@@ -119,8 +141,10 @@ def test_action_penalty_runs_the_actor_for_a_batch_the_loss_did_not_see():
     seen, other = rb.sample(), rb.sample()
     algo.loss(seen)
     with torch.no_grad():
-        expected = penalty.weight * (algo.policy(other.select(*algo.policy.in_keys).clone())["action"]
-                                     / penalty.scale).square().mean()
+        expected = (
+            penalty.weight
+            * (algo.policy(other.select(*algo.policy.in_keys).clone())["action"] / penalty.scale).square().mean()
+        )
     torch.testing.assert_close(penalty(other), expected)  # not the actions of `seen`
     assert penalty._seen is None  # what the loss computed is let go either way
     torch.testing.assert_close(penalty(other), expected)  # nothing kept: the actor runs

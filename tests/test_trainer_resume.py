@@ -1,6 +1,7 @@
 """Saving a checkpoint changes nothing in training; a run resumed from one starts new episodes there, and logs
 afterwards what an uninterrupted run logs whose saves start new episodes too (``checkpoint.reset_envs``); a run
 killed with SIGKILL resumes exactly; broken or foreign checkpoints give clear errors."""
+
 import json
 import os
 import signal
@@ -14,8 +15,16 @@ from trainer_configs import SMOKE, config, run_logs, train, write_series
 
 
 ROOT = Path(__file__).resolve().parents[1]
-RUN = ["algo=dqn", "env=mountaincar", "method=lb_dr", *SMOKE[1:], "total_frames=3000",
-       "algo.updates_per_batch=10", "checkpoint.every_frames=500", "eval.every_frames=500"]
+RUN = [
+    "algo=dqn",
+    "env=mountaincar",
+    "method=lb_dr",
+    *SMOKE[1:],
+    "total_frames=3000",
+    "algo.updates_per_batch=10",
+    "checkpoint.every_frames=500",
+    "eval.every_frames=500",
+]
 #: Every save also starts new episodes, as a resume does: an interrupted run then logs what it logs uninterrupted.
 RESETTING = "checkpoint.reset_envs=true"
 
@@ -41,7 +50,9 @@ def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
     killed = tmp_path / "killed"
     process = subprocess.Popen(
         [sys.executable, str(ROOT / "sota-implementations" / "train.py"), *RUN, RESETTING, f"hydra.run.dir={killed}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        cwd=ROOT,
     )
     deadline = time.monotonic() + 120
     while not _checkpoints(killed):
@@ -69,13 +80,17 @@ def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
         assert {step: resumed[name].get(step) for step in after} == after, name
 
 
-@pytest.mark.parametrize("run", [
-    ["algo=dqn", "env=mountaincar", "method=lb_dr"],
-    ["algo=dqn", "env=cartpole", "method=nstep_lb_dr"],
-    ["algo=sac", "env=pendulum", "method=td_lambda"],
-    ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single"],
-    ["experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd"],  # 2 worker processes
-], ids=lambda run: "-".join(part.split("=")[1] for part in run[:3]))
+@pytest.mark.parametrize(
+    "run",
+    [
+        ["algo=dqn", "env=mountaincar", "method=lb_dr"],
+        ["algo=dqn", "env=cartpole", "method=nstep_lb_dr"],
+        ["algo=sac", "env=pendulum", "method=td_lambda"],
+        ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single"],
+        ["experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd"],  # 2 worker processes
+    ],
+    ids=lambda run: "-".join(part.split("=")[1] for part in run[:3]),
+)
 def test_saving_checkpoints_changes_nothing_in_training(run, tmp_path):
     """The same run logs the same metrics whether or not it saves, and however often: episodes go on across
     a save, including held-back hindsight episodes, n-step windows and sliced trajectories."""
@@ -140,8 +155,10 @@ def _assert_resuming_from_first_checkpoint_logs_the_same(run: list[str], tmp_pat
     train(config(*run, f"resume={resumed}"))
 
     def between_saves(metrics: dict) -> dict:
-        cut = {name: {step: value for step, value in values.items() if first < step <= second}
-               for name, values in metrics.items()}
+        cut = {
+            name: {step: value for step, value in values.items() if first < step <= second}
+            for name, values in metrics.items()
+        }
         return {name: values for name, values in cut.items() if values}
 
     between, kept = between_saves(_metrics(reference)), between_saves(_metrics(saved))
@@ -155,48 +172,101 @@ def _assert_resuming_from_first_checkpoint_logs_the_same(run: list[str], tmp_pat
 def test_fetch_resume_restores_hindsight_buffer_and_observation_statistics(tmp_path):
     """Resuming a HER + lb-DR+GD run (held-back episodes, running observation statistics) from its first
     checkpoint logs what the uninterrupted run logged."""
-    run = ["experiment=fetch_ddpg_cpu", "env=fetch_reach", "method=lb_dr_gd", "collector=single", *SMOKE[1:],
-           "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    run = [
+        "experiment=fetch_ddpg_cpu",
+        "env=fetch_reach",
+        "method=lb_dr_gd",
+        "collector=single",
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        "checkpoint.every_frames=500",
+        "eval.every_frames=500",
+    ]
     expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
     assert "train/loss_action_l2" in expected and "lower_bound/frac_goal_bound_higher" in expected
 
 
-@pytest.mark.parametrize("method,algo,env,every", [
-    ("nstep_lb_dr", "dqn", "mountaincar", 500), ("retrace", "sac", "pendulum", 500), ("opt_tight", "dqn", "cartpole", 500),
-    ("td_lambda", "sac", "pendulum", 100),  # checkpoint inside the first episode: its trajectory id must not come back
-    ("nstep", "crossq", "pendulum", 500),  # no target networks, batch-renormalised critics (running statistics)
-    ("lb_dr", "redq", "pendulum", 500),
-])
+@pytest.mark.parametrize(
+    "method,algo,env,every",
+    [
+        ("nstep_lb_dr", "dqn", "mountaincar", 500),
+        ("retrace", "sac", "pendulum", 500),
+        ("opt_tight", "dqn", "cartpole", 500),
+        (
+            "td_lambda",
+            "sac",
+            "pendulum",
+            100,
+        ),  # checkpoint inside the first episode: its trajectory id must not come back
+        ("nstep", "crossq", "pendulum", 500),  # no target networks, batch-renormalised critics (running statistics)
+        ("lb_dr", "redq", "pendulum", 500),
+    ],
+)
 def test_related_methods_resume_exactly(method, algo, env, every, tmp_path):
     """n-step rows held back by MultiStepTransform (dropped at each checkpoint's reset), sub-trajectory
     sampling and stored behaviour log-probabilities all resume to the uninterrupted run's metrics."""
-    run = [f"algo={algo}", f"env={env}", f"method={method}", *SMOKE[1:], "total_frames=1500",
-           "algo.updates_per_batch=3", f"checkpoint.every_frames={every}", "checkpoint.keep=100",
-           "eval.every_frames=500"]
+    run = [
+        f"algo={algo}",
+        f"env={env}",
+        f"method={method}",
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        f"checkpoint.every_frames={every}",
+        "checkpoint.keep=100",
+        "eval.every_frames=500",
+    ]
     _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
 
 
 def test_ou_noise_resumes_exactly(tmp_path):
     """TD3 with Ornstein-Uhlenbeck noise, annealed: the process restarts at the checkpoint's env reset in both
     runs, and its annealed scale is restored."""
-    run = ["algo=td3", "env=pendulum", "method=lb_dr", "algo.noise=ou", "algo.sigma_anneal_frames=1000", *SMOKE[1:],
-           "total_frames=1500", "algo.updates_per_batch=3", "checkpoint.every_frames=500", "checkpoint.keep=100",
-           "eval.every_frames=500"]
+    run = [
+        "algo=td3",
+        "env=pendulum",
+        "method=lb_dr",
+        "algo.noise=ou",
+        "algo.sigma_anneal_frames=1000",
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        "checkpoint.every_frames=500",
+        "checkpoint.keep=100",
+        "eval.every_frames=500",
+    ]
     _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
 
 
 def test_lr_schedule_resumes_exactly(tmp_path):
     """The linear learning-rate schedule is set from the restored frame count: the resumed run follows it."""
-    run = [*RUN[:3], *SMOKE[1:], "total_frames=1500", "algo.updates_per_batch=3", "algo.lr_end=1e-5",
-           "checkpoint.every_frames=500", "checkpoint.keep=100", "eval.every_frames=500"]
+    run = [
+        *RUN[:3],
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        "algo.lr_end=1e-5",
+        "checkpoint.every_frames=500",
+        "checkpoint.keep=100",
+        "eval.every_frames=500",
+    ]
     assert "train/lr" in _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
 
 
 def test_pioneer_bundle_resumes_exactly_with_two_worker_processes(tmp_path):
     """The goal-task bundles collect with 2 worker processes (multi_sync): resuming TD3 + lb-DR+GD on Pioneer
     Push from its first checkpoint logs what the uninterrupted run logged, as the single-process runs do."""
-    run = ["experiment=pioneer_td3_cpu", "env=pioneer_push", "method=lb_dr_gd", *SMOKE[1:], "total_frames=1500",
-           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    run = [
+        "experiment=pioneer_td3_cpu",
+        "env=pioneer_push",
+        "method=lb_dr_gd",
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        "checkpoint.every_frames=500",
+        "eval.every_frames=500",
+    ]
     assert config(*run).collector.kind == "multi_sync" and config(*run).collector.num_workers == 2
     expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
     assert "lower_bound/frac_goal_bound_higher" in expected
@@ -207,8 +277,16 @@ def test_sub_trajectory_method_resumes_exactly_with_two_worker_processes(tmp_pat
     2 worker processes the ids are renumbered in arrival order (ArrivalOrderTrajIds, checkpointed), so resuming
     from the first checkpoint logs what the uninterrupted run logged. (With the pool's racy ids, two equal runs
     of this config differed from frame 600 on: BENCHMARKS.md.)"""
-    run = ["experiment=fetch_ddpg_cpu", "env=fetch_push", "method=td_lambda", *SMOKE[1:], "total_frames=1500",
-           "algo.updates_per_batch=3", "checkpoint.every_frames=500", "eval.every_frames=500"]
+    run = [
+        "experiment=fetch_ddpg_cpu",
+        "env=fetch_push",
+        "method=td_lambda",
+        *SMOKE[1:],
+        "total_frames=1500",
+        "algo.updates_per_batch=3",
+        "checkpoint.every_frames=500",
+        "eval.every_frames=500",
+    ]
     assert config(*run).collector.kind == "multi_sync" and config(*run).collector.num_workers == 2
     expected = _assert_resuming_from_first_checkpoint_logs_the_same(run, tmp_path)
     assert len(expected["train/loss_value"]) == 5  # frames 600-1000, between the two saves

@@ -1,5 +1,6 @@
 """Every algorithm x method runs end to end on a classic task for a few hundred frames, and logs; every method
 installs what it is (its estimator, its buffer, its loss terms)."""
+
 import math
 
 import pytest
@@ -20,13 +21,21 @@ from torchrl_lb.trainer.methods import make_method
 from torchrl_lb.transforms import N_STEP_TERMINATED_KEY
 
 
-ENV_OF = {"dqn": "mountaincar", "discrete_sac": "cartpole", "ddpg": "mountaincar_continuous",
-          "td3": "mountaincar_continuous", "sac": "mountaincar_continuous", "redq": "mountaincar_continuous",
-          "crossq": "mountaincar_continuous"}
+ENV_OF = {
+    "dqn": "mountaincar",
+    "discrete_sac": "cartpole",
+    "ddpg": "mountaincar_continuous",
+    "td3": "mountaincar_continuous",
+    "sac": "mountaincar_continuous",
+    "redq": "mountaincar_continuous",
+    "crossq": "mountaincar_continuous",
+}
 # refused (see test_related_methods): with redq and crossq, methods that read the critics and td_lambda; with
 # redq, n-step rows (REDQLoss drops steps_to_next_obs)
-REFUSED = {"redq": ("retrace", "opt_tight", "q_lb", "td_lambda", "nstep", "nstep_lb_dr"),
-           "crossq": ("retrace", "opt_tight", "q_lb", "td_lambda")}
+REFUSED = {
+    "redq": ("retrace", "opt_tight", "q_lb", "td_lambda", "nstep", "nstep_lb_dr"),
+    "crossq": ("retrace", "opt_tight", "q_lb", "td_lambda"),
+}
 
 
 @pytest.mark.parametrize("method", ["none", "lb_dr"])
@@ -44,15 +53,23 @@ def test_smoke_run(algo, method, tmp_path):
 
 
 RELATED = ["nstep", "nstep_lb_dr", "td_lambda", "retrace", "opt_tight", "q_lb"]
-DIAGNOSTICS = {"nstep_lb_dr": "lower_bound/frac_bound_higher", "retrace": "retrace/mean_trace",
-               "opt_tight": "tightening/mean_lower"}
+DIAGNOSTICS = {
+    "nstep_lb_dr": "lower_bound/frac_bound_higher",
+    "retrace": "retrace/mean_trace",
+    "opt_tight": "tightening/mean_lower",
+}
 EXTRA_LOSS = {"opt_tight": "train/loss_tightening", "q_lb": "train/loss_value_lower_bound"}
 
 
-@pytest.mark.parametrize("algo,method", [  # retrace is refused for ddpg/td3 (see test_related_methods)
-    (algo, method) for algo in sorted(ENV_OF) for method in RELATED
-    if not (method == "retrace" and algo in ("ddpg", "td3")) and method not in REFUSED.get(algo, ())
-])
+@pytest.mark.parametrize(
+    "algo,method",
+    [  # retrace is refused for ddpg/td3 (see test_related_methods)
+        (algo, method)
+        for algo in sorted(ENV_OF)
+        for method in RELATED
+        if not (method == "retrace" and algo in ("ddpg", "td3")) and method not in REFUSED.get(algo, ())
+    ],
+)
 def test_related_method_smoke_run(algo, method, tmp_path):
     env = "pendulum" if ENV_OF[algo] == "mountaincar_continuous" else ENV_OF[algo]
     metrics = train(config(f"algo={algo}", f"env={env}", f"method={method}", *SMOKE), run_dir=tmp_path)
@@ -75,8 +92,11 @@ def test_the_trainer_evaluates_with_the_epsilon_policy(algo, env, tmp_path):
     """``eval.policy=epsilon`` reaches the trainer's evaluation: with epsilon 0 it logs the deterministic policy's
     return, with epsilon 1 (every action random) another. (SMOKE evaluates once, after the last update.)"""
     returns = {}
-    for name, overrides in {"deterministic": [], "eps0": ["eval.policy=epsilon", "eval.epsilon=0"],
-                            "eps1": ["eval.policy=epsilon", "eval.epsilon=1"]}.items():
+    for name, overrides in {
+        "deterministic": [],
+        "eps0": ["eval.policy=epsilon", "eval.epsilon=0"],
+        "eps1": ["eval.policy=epsilon", "eval.epsilon=1"],
+    }.items():
         cfg = config(f"algo={algo}", f"env={env}", *SMOKE, "eval.episodes=2", *overrides)
         returns[name] = train(cfg, run_dir=tmp_path / name)["eval/return"]
     assert returns["eps0"] == returns["deterministic"] != returns["eps1"], returns
@@ -150,15 +170,16 @@ def test_multi_async_collector_feeds_the_lower_bounded_buffer(tmp_path):
 
 
 def _no_torch_distributed_store(*args, **kwargs):
-    raise AssertionError("a torch.distributed store was made: TorchRL's Ray weight-sync rendezvous, which it bounds "
-                         "by a fixed 60 s that a loaded machine overruns (DistStoreError)")
+    raise AssertionError(
+        "a torch.distributed store was made: TorchRL's Ray weight-sync rendezvous, which it bounds "
+        "by a fixed 60 s that a loaded machine overruns (DistStoreError)"
+    )
 
 
 def test_ray_collector_feeds_the_lower_bounded_buffer(tmp_path, monkeypatch):
     """...and its weight updates join no torch.distributed group (they go through Ray's object store)."""
     monkeypatch.setattr(torch.distributed, "TCPStore", _no_torch_distributed_store)
-    cfg = config("algo=dqn", "env=cartpole", "method=lb_dr", "collector=ray", "+collector.ray_init.num_cpus=2",
-                 *SMOKE)
+    cfg = config("algo=dqn", "env=cartpole", "method=lb_dr", "collector=ray", "+collector.ray_init.num_cpus=2", *SMOKE)
     metrics = train(cfg, run_dir=tmp_path)
     assert metrics["frames"] >= 400 and "lower_bound/frac_bounded" in metrics
 
@@ -173,8 +194,15 @@ def test_ray_workers_collect_with_the_weights_the_run_syncs(monkeypatch):
     env = env_factory(cfg.env)()
     algo = build_algorithm(cfg.algo, env)
     env.close()
-    collector = make_collector(cfg.collector, cfg.env, algo, frames_per_batch=cfg.algo.frames_per_batch,
-                               total_frames=cfg.total_frames, init_random_frames=0, seed=cfg.seed)
+    collector = make_collector(
+        cfg.collector,
+        cfg.env,
+        algo,
+        frames_per_batch=cfg.algo.frames_per_batch,
+        total_frames=cfg.total_frames,
+        init_random_frames=0,
+        seed=cfg.seed,
+    )
     try:
         batches = iter(collector)
         next(batches)  # the workers are collecting
@@ -216,8 +244,12 @@ def test_each_method_installs_what_it_is(method):
     made where the method needs it, and its extra loss terms are there; n-step methods' targets bootstrap from
     n steps ahead with the n-step termination."""
     goal = method in ("her", "lb_gd", "lb_dr_gd")
-    cfg = config("algo=ddpg" if goal else "algo=dqn", "env=fetch_reach" if goal else "env=cartpole",
-                 f"method={method}", "algo.batch_size=32")
+    cfg = config(
+        "algo=ddpg" if goal else "algo=dqn",
+        "env=fetch_reach" if goal else "env=cartpole",
+        f"method={method}",
+        "algo.batch_size=32",
+    )
     make = env_factory(cfg.env)
     algo = build_algorithm(cfg.algo, make())
     rb = replay_buffer(cfg)
@@ -241,9 +273,18 @@ def test_each_method_installs_what_it_is(method):
         assert int(steps.max()) == cfg.method.n_steps and bool((steps < cfg.method.n_steps).any())
 
 
-@pytest.mark.parametrize("algo,default", [("dqn", "l2"), ("ddpg", "l2"), ("td3", "smooth_l1"), ("sac", "smooth_l1"),
-                                          ("redq", "smooth_l1"), ("crossq", "smooth_l1"),
-                                          ("discrete_sac", "smooth_l1")])
+@pytest.mark.parametrize(
+    "algo,default",
+    [
+        ("dqn", "l2"),
+        ("ddpg", "l2"),
+        ("td3", "smooth_l1"),
+        ("sac", "smooth_l1"),
+        ("redq", "smooth_l1"),
+        ("crossq", "smooth_l1"),
+        ("discrete_sac", "smooth_l1"),
+    ],
+)
 def test_critic_loss_function_reaches_the_torchrl_loss(algo, default):
     """algo.loss_function defaults to each TorchRL loss's own, and an override reaches the loss (the paper's is l2)."""
     env = env_factory(config(f"env={ENV_OF[algo]}").env)()

@@ -1,4 +1,5 @@
 """Success rate: exposed from the env's info dict by config, measured by evaluation, logged by the trainer."""
+
 import line_reach  # noqa: F401  (registers LineReach-v0)
 import torch
 from tensordict.nn import TensorDictModule
@@ -30,8 +31,14 @@ def test_env_without_info_keys_reports_no_success_rate():
 
 
 def test_trainer_logs_success_rate(tmp_path):
-    cfg = config("algo=dqn", "env=cartpole", f"env.name={line_reach.ENV_ID}", "env.info_keys=[is_success]",
-                 "method=lb_dr", *SMOKE)
+    cfg = config(
+        "algo=dqn",
+        "env=cartpole",
+        f"env.name={line_reach.ENV_ID}",
+        "env.info_keys=[is_success]",
+        "method=lb_dr",
+        *SMOKE,
+    )
     metrics = train(cfg, run_dir=tmp_path)
     assert 0.0 <= metrics["eval/success_rate"] <= 1.0
     assert run_logs(tmp_path)["eval/success_rate"] == [(400, metrics["eval/success_rate"])]

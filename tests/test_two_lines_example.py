@@ -1,4 +1,5 @@
 """examples/two_lines.py runs on a tiny budget, and its two lines really bound the DQN targets."""
+
 from example_runs import FINAL_LINE, bound_summary, run_example
 
 GAMMA = 0.99

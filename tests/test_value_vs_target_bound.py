@@ -10,6 +10,7 @@ values are ``v(S0) = v(S1) = 0``; training starts from an over-estimate, ``Q = 5
   pulls ``Q(S1)`` up and nothing pulls it down as hard, so it stays over-estimated.
 * The value penalty alone has zero gradient on an over-estimate: it keeps the initial 5 untouched.
 """
+
 import pytest
 import torch
 from torch import nn
@@ -35,8 +36,7 @@ def replay(rewards):
         reward += [0.0, r]
         term += [False, True]
         bound += [GAMMA * r, r]
-    return transitions(term, reward, observation=obs, next_observation=nxt, action=torch.ones(len(obs), 1),
-                       bound=bound)
+    return transitions(term, reward, observation=obs, next_observation=nxt, action=torch.ones(len(obs), 1), bound=bound)
 
 
 def train(method: str, rewards, steps: int = 400, td_loss: bool = True):

@@ -1,5 +1,6 @@
 """Composing the Hydra config tree in tests, as the entry point does, and running the entry point's ``main()``
 on it (the training loop lives in ``sota-implementations/train.py``, nowhere else)."""
+
 from __future__ import annotations
 
 import importlib.util
@@ -59,8 +60,9 @@ def train(cfg: DictConfig, run_dir: str | Path | None = None) -> dict[str, float
 def replay_buffer(cfg: DictConfig):
     """The buffer of ``cfg``'s method, as the entry point builds it (with the return-to-go, if the method has it)."""
     method = make_method(cfg)
-    rb = method.replay_buffer(make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma,
-                              cfg.env)
+    rb = method.replay_buffer(
+        make_storage(cfg.buffer, cfg.algo.buffer_size), cfg.algo.batch_size, cfg.algo.gamma, cfg.env
+    )
     return_to_go = method.return_to_go(cfg.algo.gamma, cfg.env)
     if return_to_go is not None:
         return_to_go.attach(rb)
@@ -95,6 +97,8 @@ def run_logs(run_dir: str | Path, *, rates: bool = False) -> dict[str, list[tupl
     ``(step, value)`` rows; the wall-clock rates (``perf/``), which differ between identical runs, only with
     ``rates``. The one reader of run logs for every test."""
     scalars = Path(run_dir) / "logs" / "scalars"
-    series = {str(path.relative_to(scalars))[: -len(".csv")]: parse_series(path.read_text())
-              for path in sorted(scalars.rglob("*.csv"))}
+    series = {
+        str(path.relative_to(scalars))[: -len(".csv")]: parse_series(path.read_text())
+        for path in sorted(scalars.rglob("*.csv"))
+    }
     return {name: rows for name, rows in series.items() if rates or not name.startswith("perf/")}

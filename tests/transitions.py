@@ -1,4 +1,5 @@
 """The one factory of transition batches for the tests, in the layout TorchRL's collectors write."""
+
 from __future__ import annotations
 
 from typing import Any
@@ -43,7 +44,9 @@ def transitions(
     ``end-of-life``)."""
     terminated = torch.as_tensor(terminated, dtype=torch.bool)
     shape = terminated.shape
-    truncated = torch.zeros(shape, dtype=torch.bool) if truncated is None else _column(truncated, shape, torch.bool, False)
+    truncated = (
+        torch.zeros(shape, dtype=torch.bool) if truncated is None else _column(truncated, shape, torch.bool, False)
+    )
     done = terminated | truncated if done is None else _column(done, shape, torch.bool, False)
     nxt = {terminated_key: terminated.unsqueeze(-1), "truncated": truncated.unsqueeze(-1), "done": done.unsqueeze(-1)}
     if reward is not None:
@@ -54,8 +57,12 @@ def transitions(
     root: dict[str, Any] = {"next": nxt}
     if traj_ids is not None:
         root["collector"] = {"traj_ids": _column(traj_ids, shape, torch.int64, False)}
-    for key, values, dtype in (("step_count", step_count, torch.int64), ("is_init", is_init, torch.bool),
-                               (LOWER_BOUND_KEY, bound, torch.float32), ("steps_to_next_obs", steps_to_next_obs, torch.int64)):
+    for key, values, dtype in (
+        ("step_count", step_count, torch.int64),
+        ("is_init", is_init, torch.bool),
+        (LOWER_BOUND_KEY, bound, torch.float32),
+        ("steps_to_next_obs", steps_to_next_obs, torch.int64),
+    ):
         if values is not None:
             root[key] = _column(values, shape, dtype)
     if observation is not None:

@@ -5,6 +5,7 @@ Two lines turn an off-policy TorchRL pipeline into its lower-bounded version::
     DiscountedReturnToGo(gamma=0.99).attach(rb)             # bounds made at write time
     lower_bound(loss, rb)                                   # y <- max(f, r + gamma * Q'(s', a'))
 """
+
 from __future__ import annotations
 
 from torchrl_lb._keys import LOWER_BOUND_KEY

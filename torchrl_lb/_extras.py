@@ -1,4 +1,5 @@
 """Imports of optional dependencies that name the extra to install when they are missing."""
+
 from __future__ import annotations
 
 import importlib

@@ -1,4 +1,5 @@
 """Tensordict keys shared by the transforms that make bounds and the estimator that uses them."""
+
 from __future__ import annotations
 
 #: Where a transition's lower bound ``f`` of the optimal value lives, shaped like the reward.

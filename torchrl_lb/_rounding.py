@@ -1,4 +1,5 @@
 """Conversions that never raise a lower bound: rounding toward ``-inf`` wherever a dtype cannot hold a value."""
+
 from __future__ import annotations
 
 import torch

@@ -8,14 +8,22 @@ resolves to. These are the same estimators in a few lines of NumPy, tested again
 Scores are given per task, as ``{task: 1-D array of per-run scores}``; runs of one task are exchangeable, tasks
 are not (hence the stratification: each bootstrap sample redraws runs within every task).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 
 import numpy as np
 
-__all__ = ["iqm", "iqm_curve", "improvement_interval", "interval", "mean_std", "probability_of_improvement",
-           "stratified_bootstrap"]
+__all__ = [
+    "iqm",
+    "iqm_curve",
+    "improvement_interval",
+    "interval",
+    "mean_std",
+    "probability_of_improvement",
+    "stratified_bootstrap",
+]
 
 Scores = Mapping[str, np.ndarray]
 
@@ -33,11 +41,12 @@ def _iqm_over_runs(values: np.ndarray) -> np.ndarray:
     """:func:`iqm` over the second-to-last axis (runs) of ``[..., runs, steps]``."""
     ordered = np.sort(values, axis=-2)
     cut = int(0.25 * values.shape[-2])
-    return ordered[..., cut:values.shape[-2] - cut, :].mean(axis=-2)
+    return ordered[..., cut : values.shape[-2] - cut, :].mean(axis=-2)
 
 
-def iqm_curve(curves: np.ndarray, *, confidence: float = 0.95, reps: int = 2000,
-              seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def iqm_curve(
+    curves: np.ndarray, *, confidence: float = 0.95, reps: int = 2000, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The IQM across runs at every step of ``curves`` (``[runs, steps]``, one task) and its percentile bootstrap
     interval: each of ``reps`` resamples redraws the runs with replacement, whole curves at a time (one task, so
     the stratified bootstrap of :func:`interval` at each step). Returns ``(iqm, low, high)``, each ``[steps]``."""
@@ -58,20 +67,23 @@ def mean_std(scores: np.ndarray) -> tuple[float, float]:
     return float(values.mean()), float(values.std(ddof=1)) if values.size > 1 else float("nan")
 
 
-def stratified_bootstrap(scores: Scores, statistic: Callable[[Scores], float], *, reps: int = 2000,
-                         seed: int = 0) -> np.ndarray:
+def stratified_bootstrap(
+    scores: Scores, statistic: Callable[[Scores], float], *, reps: int = 2000, seed: int = 0
+) -> np.ndarray:
     """``statistic`` of ``reps`` resamples of ``scores``, each task's runs drawn with replacement within it."""
     rng = np.random.default_rng(seed)
     out = np.empty(reps)
     arrays = {task: np.asarray(values, dtype=np.float64).reshape(-1) for task, values in scores.items()}
     for rep in range(reps):  # a loop over bootstrap repetitions (a report, not a hot path)
-        out[rep] = statistic({task: values[rng.integers(0, values.size, values.size)]
-                              for task, values in arrays.items()})
+        out[rep] = statistic(
+            {task: values[rng.integers(0, values.size, values.size)] for task, values in arrays.items()}
+        )
     return out
 
 
-def interval(scores: Scores, statistic: Callable[[Scores], float], *, confidence: float = 0.95,
-             reps: int = 2000, seed: int = 0) -> tuple[float, float, float]:
+def interval(
+    scores: Scores, statistic: Callable[[Scores], float], *, confidence: float = 0.95, reps: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
     """The point estimate and the percentile stratified-bootstrap confidence interval of ``statistic``."""
     samples = stratified_bootstrap(scores, statistic, reps=reps, seed=seed)
     tail = (1.0 - confidence) / 2.0
@@ -92,14 +104,17 @@ def probability_of_improvement(x: Scores, y: Scores) -> float:
     return float(np.mean(per_task))
 
 
-def improvement_interval(x: Scores, y: Scores, *, confidence: float = 0.95, reps: int = 2000,
-                         seed: int = 0) -> tuple[float, float, float]:
+def improvement_interval(
+    x: Scores, y: Scores, *, confidence: float = 0.95, reps: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
     """:func:`probability_of_improvement` of ``x`` over ``y`` with its stratified-bootstrap interval (runs of
     ``x`` and of ``y`` redrawn independently within each task)."""
     joint = {("x", task): values for task, values in x.items()} | {("y", task): values for task, values in y.items()}
 
     def statistic(sample: Scores) -> float:
-        return probability_of_improvement({t: v for (side, t), v in sample.items() if side == "x"},
-                                          {t: v for (side, t), v in sample.items() if side == "y"})
+        return probability_of_improvement(
+            {t: v for (side, t), v in sample.items() if side == "x"},
+            {t: v for (side, t), v in sample.items() if side == "y"},
+        )
 
     return interval(joint, statistic, confidence=confidence, reps=reps, seed=seed)

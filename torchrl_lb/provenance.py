@@ -5,6 +5,7 @@ It holds the commit of the code that trained (and whether the tree had uncommitt
 packages that compute, the CPU, a hash of the config (what a resume must match), the start, every resume, and the
 stop. ``torchrl-lb-report`` prints it as a table per section and flags runs whose commits differ in training code.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -17,8 +18,16 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["FILE", "PACKAGES", "TRAINING_CODE", "config_hash", "record_start", "record_stop", "source_state",
-           "training_code_differs"]
+__all__ = [
+    "FILE",
+    "PACKAGES",
+    "TRAINING_CODE",
+    "config_hash",
+    "record_start",
+    "record_stop",
+    "source_state",
+    "training_code_differs",
+]
 
 FILE = "provenance.json"
 #: The packages whose versions can change what a run computes.
@@ -87,8 +96,16 @@ def record_start(run_dir: Path, config: dict, *, resumed: bool) -> dict:
         record.setdefault("resumes", []).append({"at": _now(), **source_state()})
         record["stopped"] = None
     else:
-        record = {"started": _now(), "stopped": None, "resumes": [], **source_state(), "versions": _versions(),
-                  "cpu": _cpu(), "config_hash": config_hash(config), "argv": sys.argv[1:]}
+        record = {
+            "started": _now(),
+            "stopped": None,
+            "resumes": [],
+            **source_state(),
+            "versions": _versions(),
+            "cpu": _cpu(),
+            "config_hash": config_hash(config),
+            "argv": sys.argv[1:],
+        }
     _write(path, record)
     return record
 
@@ -113,8 +130,9 @@ def training_code_differs(first: str, second: str, cwd: Path = ROOT) -> bool | N
     if first == second:
         return False
     try:
-        result = subprocess.run(["git", "diff", "--quiet", first, second, "--", *TRAINING_CODE], cwd=cwd,
-                                capture_output=True, timeout=60)
+        result = subprocess.run(
+            ["git", "diff", "--quiet", first, second, "--", *TRAINING_CODE], cwd=cwd, capture_output=True, timeout=60
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     return {0: False, 1: True}.get(result.returncode)

@@ -24,6 +24,7 @@ probability of improvement over the baseline, with 95% stratified-bootstrap inte
 ``logs/scalars``): a few kB a run, small enough to commit, from which this tool rebuilds the same tables and
 figures without the runs (``torchrl-lb-report DIR``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,9 +39,23 @@ from torchrl_lb._extras import require
 
 from torchrl_lb.intervals import improvement_interval, interval, iqm, iqm_curve, mean_std
 
-__all__ = ["Run", "load_runs", "load_diagnostics", "interval_means", "export_runs", "aligned", "mean_curve",
-           "summary_table", "baseline_table", "interval_table", "plot_curves", "plot_panels", "plot_iqm_panels",
-           "provenance_table", "main"]
+__all__ = [
+    "Run",
+    "load_runs",
+    "load_diagnostics",
+    "interval_means",
+    "export_runs",
+    "aligned",
+    "mean_curve",
+    "summary_table",
+    "baseline_table",
+    "interval_table",
+    "plot_curves",
+    "plot_panels",
+    "plot_iqm_panels",
+    "provenance_table",
+    "main",
+]
 
 
 @dataclass
@@ -64,8 +79,11 @@ def _read_scalar(path: Path) -> tuple[np.ndarray, np.ndarray]:
 def _run_dirs(sweep_dir: Path, metric: str) -> list[Path]:
     """The run directories below ``sweep_dir`` (a ``config.yaml`` beside ``logs/``, not Hydra's own copy) that
     have logged ``metric``."""
-    return [path.parent for path in sorted(Path(sweep_dir).rglob("config.yaml"))
-            if path.parent.name != ".hydra" and (path.parent / "logs" / "scalars" / f"{metric}.csv").exists()]
+    return [
+        path.parent
+        for path in sorted(Path(sweep_dir).rglob("config.yaml"))
+        if path.parent.name != ".hydra" and (path.parent / "logs" / "scalars" / f"{metric}.csv").exists()
+    ]
 
 
 def _run(run_dir: Path, steps: np.ndarray, values: np.ndarray) -> Run:
@@ -78,8 +96,10 @@ def _run(run_dir: Path, steps: np.ndarray, values: np.ndarray) -> Run:
 
 def load_runs(sweep_dir: Path, metric: str = "eval/return") -> list[Run]:
     """Every run below ``sweep_dir`` that has logged ``metric``."""
-    return [_run(run_dir, *_read_scalar(run_dir / "logs" / "scalars" / f"{metric}.csv"))
-            for run_dir in _run_dirs(sweep_dir, metric)]
+    return [
+        _run(run_dir, *_read_scalar(run_dir / "logs" / "scalars" / f"{metric}.csv"))
+        for run_dir in _run_dirs(sweep_dir, metric)
+    ]
 
 
 def interval_means(steps: np.ndarray, values: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -104,9 +124,11 @@ def load_diagnostics(sweep_dir: Path, diagnostic: str, metric: str = "eval/retur
     """Every run below ``sweep_dir`` that has logged both ``metric`` and ``diagnostic``, with the diagnostic as
     its mean over each interval between two evaluations of ``metric`` (:func:`interval_means`): what the
     diagnostic figures draw, and what ``export_runs`` keeps, so the two agree."""
-    return [_run(run_dir, *_diagnostic_at_evaluations(run_dir / "logs" / "scalars", diagnostic, metric))
-            for run_dir in _run_dirs(sweep_dir, metric)
-            if (run_dir / "logs" / "scalars" / f"{diagnostic}.csv").exists()]
+    return [
+        _run(run_dir, *_diagnostic_at_evaluations(run_dir / "logs" / "scalars", diagnostic, metric))
+        for run_dir in _run_dirs(sweep_dir, metric)
+        if (run_dir / "logs" / "scalars" / f"{diagnostic}.csv").exists()
+    ]
 
 
 def provenance_table(run_dirs: list[Path]) -> str:
@@ -115,9 +137,12 @@ def provenance_table(run_dirs: list[Path]) -> str:
     (or git cannot tell)."""
     from torchrl_lb.provenance import FILE, training_code_differs
 
-    lines = ["Provenance (`provenance.json` of each run):", "",
-             "| run | commit | uncommitted training code | started | stopped | resumes | config | torch, torchrl | CPU |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "Provenance (`provenance.json` of each run):",
+        "",
+        "| run | commit | uncommitted training code | started | stopped | resumes | config | torch, torchrl | CPU |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     commits: dict[str, list[str]] = {}
     missing = []
     for run_dir in run_dirs:
@@ -131,10 +156,12 @@ def provenance_table(run_dirs: list[Path]) -> str:
         for resume in record.get("resumes", []):
             commits.setdefault(resume.get("commit") or "unknown", []).append(f"{run_dir.name} (resumed)")
         versions = record.get("versions", {})
-        lines.append(f"| {run_dir.name} | {commit[:7]} | {record.get('dirty')} | {record.get('started')} | "
-                     f"{record.get('stopped') or 'not stopped (running, or failed)'} | {len(record.get('resumes', []))} | "
-                     f"{str(record.get('config_hash'))[:8]} | {versions.get('torch')}, {versions.get('torchrl')} | "
-                     f"{(record.get('cpu') or {}).get('model')} |")
+        lines.append(
+            f"| {run_dir.name} | {commit[:7]} | {record.get('dirty')} | {record.get('started')} | "
+            f"{record.get('stopped') or 'not stopped (running, or failed)'} | {len(record.get('resumes', []))} | "
+            f"{str(record.get('config_hash'))[:8]} | {versions.get('torch')}, {versions.get('torchrl')} | "
+            f"{(record.get('cpu') or {}).get('model')} |"
+        )
     if missing:
         if len(missing) == len(run_dirs):  # no row: no table
             lines = lines[:1]
@@ -142,10 +169,13 @@ def provenance_table(run_dirs: list[Path]) -> str:
     known = sorted(c for c in commits if c != "unknown")
     differing = [c for c in known[1:] if training_code_differs(known[0], c) is not False]
     if differing or "unknown" in commits:
-        lines += ["", f"**Flag: these runs were not all made with the same training code** (commits {', '.join(known)}"
-                      f"{'; some unknown' if 'unknown' in commits else ''}; the training code of "
-                      f"{', '.join(c[:7] for c in differing) or 'some'} differs from {known[0][:7] if known else '?'}, "
-                      "or git cannot tell)."]
+        lines += [
+            "",
+            f"**Flag: these runs were not all made with the same training code** (commits {', '.join(known)}"
+            f"{'; some unknown' if 'unknown' in commits else ''}; the training code of "
+            f"{', '.join(c[:7] for c in differing) or 'some'} differs from {known[0][:7] if known else '?'}, "
+            "or git cannot tell).",
+        ]
     return "\n".join(lines)
 
 
@@ -164,9 +194,12 @@ def export_runs(sweep_dir: Path, out: Path, metric: str = "eval/return") -> list
         config = omegaconf.OmegaConf.load(run / "config.yaml")
         dest = Path(out) / run.name
         (dest / "logs" / "scalars").mkdir(parents=True, exist_ok=True)
-        kept = {"env": {"name": select(config, "env.name", default="task")},
-                "algo": {"name": select(config, "algo.name", default="unknown")},
-                "method": {"name": config.method.name}, "seed": int(config.seed)}
+        kept = {
+            "env": {"name": select(config, "env.name", default="task")},
+            "algo": {"name": select(config, "algo.name", default="unknown")},
+            "method": {"name": config.method.name},
+            "seed": int(config.seed),
+        }
         omegaconf.OmegaConf.save(omegaconf.OmegaConf.create(kept), dest / "config.yaml")
         if (run / "provenance.json").exists():
             shutil.copyfile(run / "provenance.json", dest / "provenance.json")
@@ -319,8 +352,11 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
                 lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {final} |")
             sections.append("\n".join(lines))
             continue
-        lines += [f"| method | seeds | frames | final (mean +- std) | frames to {baseline}'s final ({target:.2f}) | "
-                  f"ratio to {baseline} |", "|---|---|---|---|---|---|"]
+        lines += [
+            f"| method | seeds | frames | final (mean +- std) | frames to {baseline}'s final ({target:.2f}) | "
+            f"ratio to {baseline} |",
+            "|---|---|---|---|---|---|",
+        ]
         notes = []
         for method, group in sorted(methods.items()):
             steps, mean, std = mean_curve(group)
@@ -328,13 +364,14 @@ def baseline_table(runs: list[Run], baseline: str) -> str:
             reached = f"{frames:.0f}" if math.isfinite(frames) else "not reached"
             ratio = f"{frames / base_frames:.2f}" if math.isfinite(frames) else "n/a"
             final = _mean_pm_std(mean[-1], std[-1], len(group))
-            lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {final} | "
-                         f"{reached} | {ratio} |")
+            lines.append(f"| {method} | {len(group)} | {int(steps[-1])} | {final} | {reached} | {ratio} |")
             longest = max(int(run.steps[-1]) for run in group)
             behind = [run for run in group if int(run.steps[-1]) < longest]
             if behind:
-                notes.append(f"{method}: {len(behind)} of {len(group)} runs still in progress or stopped early; "
-                             f"its curve is cut at {int(steps[-1])} frames, where all its runs are.")
+                notes.append(
+                    f"{method}: {len(behind)} of {len(group)} runs still in progress or stopped early; "
+                    f"its curve is cut at {int(steps[-1])} frames, where all its runs are."
+                )
         counts = {method: len(group) for method, group in methods.items()}
         if len(set(counts.values())) > 1:
             notes.append("unequal numbers of seeds: " + ", ".join(f"{m} {n}" for m, n in sorted(counts.items())))
@@ -354,9 +391,12 @@ def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
         curves = {method: aligned(group)[1] for method, group in _by_method(task_runs).items()}
         for score, of in (("final value", lambda v: v[:, -1]), ("mean over all evaluations", lambda v: v.mean(1))):
             scores = {method: of(values) for method, values in curves.items()}
-            lines = [f"### {task}: {score}, interval estimates", "",
-                     f"| method | seeds | {score} (mean +- std) | IQM [95% CI] | "
-                     f"P(improvement over {baseline}) [95% CI] |", "|---|---|---|---|---|"]
+            lines = [
+                f"### {task}: {score}, interval estimates",
+                "",
+                f"| method | seeds | {score} (mean +- std) | IQM [95% CI] | P(improvement over {baseline}) [95% CI] |",
+                "|---|---|---|---|---|",
+            ]
             for method, values in sorted(scores.items()):
                 mean, std = mean_std(values)
                 point, low, high = interval({task: values}, lambda sample: iqm(sample[task]), reps=reps)
@@ -364,9 +404,11 @@ def interval_table(runs: list[Run], baseline: str, *, reps: int = 2000) -> str:
                 if baseline in scores and method != baseline:
                     p, p_low, p_high = improvement_interval({task: values}, {task: scores[baseline]}, reps=reps)
                     improvement = f"{p:.2f} [{p_low:.2f}, {p_high:.2f}]"
-                lines.append(f"| {method} | {len(values)} | {_mean_pm_std(mean, std, len(values))} "
-                             f"| {point:.2f} [{low:.2f}, {high:.2f}] "
-                             f"| {improvement} |")
+                lines.append(
+                    f"| {method} | {len(values)} | {_mean_pm_std(mean, std, len(values))} "
+                    f"| {point:.2f} [{low:.2f}, {high:.2f}] "
+                    f"| {improvement} |"
+                )
             sections.append("\n".join(lines))
     return "\n\n".join(sections)
 
@@ -425,9 +467,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threshold", type=float, default=None)
     parser.add_argument("--baseline", default=None, help="the method to compare with (default: her, else none)")
     parser.add_argument("--out", type=Path, default=None, help="where to write (default: the first sweep dir)")
-    parser.add_argument("--export-runs", type=Path, default=None,
-                        help="also copy each run's eval curves, and its diagnostics as means over each "
-                             "interval between evaluations, here, to commit")
+    parser.add_argument(
+        "--export-runs",
+        type=Path,
+        default=None,
+        help="also copy each run's eval curves, and its diagnostics as means over each "
+        "interval between evaluations, here, to commit",
+    )
     args = parser.parse_args(argv)
     runs = [run for sweep in args.sweep_dir for run in load_runs(sweep, args.metric)]
     if not runs:
@@ -437,14 +483,21 @@ def main(argv: list[str] | None = None) -> None:
     methods = {run.method for run in runs}
     baseline = args.baseline or ("her" if "her" in methods else "none")
     run_dirs = [run_dir for sweep in args.sweep_dir for run_dir in _run_dirs(sweep, args.metric)]
-    table = "\n\n".join([summary_table(runs, args.threshold), baseline_table(runs, baseline),
-                           interval_table(runs, baseline), provenance_table(run_dirs)])
+    table = "\n\n".join(
+        [
+            summary_table(runs, args.threshold),
+            baseline_table(runs, baseline),
+            interval_table(runs, baseline),
+            provenance_table(run_dirs),
+        ]
+    )
     out = out_dir / "learning_curves"
     plot_curves(runs, args.metric, out, title=str(args.sweep_dir[0].resolve().name))
     plot_panels(runs, args.metric, out_dir / "learning_curves_by_task")
     plot_iqm_panels(runs, args.metric, out_dir / "learning_curves_iqm")
-    figures = [out.with_suffix(".png")] + [(out_dir / name).with_suffix(".png")
-                                           for name in ("learning_curves_by_task", "learning_curves_iqm")]
+    figures = [out.with_suffix(".png")] + [
+        (out_dir / name).with_suffix(".png") for name in ("learning_curves_by_task", "learning_curves_iqm")
+    ]
     for name, metric in DIAGNOSTIC_FIGURES.items():
         logged = [run for sweep in args.sweep_dir for run in load_diagnostics(sweep, metric, args.metric)]
         if logged:

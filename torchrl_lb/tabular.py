@@ -22,6 +22,7 @@ Everything here is vectorised with torch in float64. Each sweep is synchronous (
 backs up every state from the previous sweep's values, which is the operator the theorem is
 about. (Algorithm 1 as printed updates states in place, one after another.)
 """
+
 from __future__ import annotations
 
 import argparse
@@ -72,16 +73,13 @@ class FiniteMDP:
         self.transitions = torch.as_tensor(self.transitions, dtype=_DTYPE)
         self.rewards = torch.as_tensor(self.rewards, dtype=_DTYPE)
         if self.transitions.dim() != 3 or self.transitions.shape[0] != self.transitions.shape[2]:
-            raise ValueError(
-                f"transitions must be shaped [S, A, S], got {tuple(self.transitions.shape)}"
-            )
+            raise ValueError(f"transitions must be shaped [S, A, S], got {tuple(self.transitions.shape)}")
         num_states, num_actions, _ = self.transitions.shape
         if num_states == 0 or num_actions == 0:
             raise ValueError("an MDP needs at least one state and one action")
         if self.rewards.shape != (num_states, num_actions):
             raise ValueError(
-                f"rewards must be shaped [S, A] = [{num_states}, {num_actions}], "
-                f"got {tuple(self.rewards.shape)}"
+                f"rewards must be shaped [S, A] = [{num_states}, {num_actions}], got {tuple(self.rewards.shape)}"
             )
         if not torch.isfinite(self.rewards).all():
             raise ValueError("rewards must be finite")
@@ -322,9 +320,7 @@ def value_iteration(
     reference = optimal_values(mdp) if reference is None else reference
     reference = _check_like("reference", reference, torch.Size([mdp.num_states]))
     lookahead = _lookahead(mdp)
-    return _iterate(
-        lambda v: lookahead(v).amax(-1), reference, lower_bound, init, tol, max_sweeps
-    )
+    return _iterate(lambda v: lookahead(v).amax(-1), reference, lower_bound, init, tol, max_sweeps)
 
 
 def q_iteration(
@@ -345,14 +341,10 @@ def q_iteration(
     reference = optimal_q_values(mdp) if reference is None else reference
     reference = _check_like("reference", reference, torch.Size([mdp.num_states, mdp.num_actions]))
     lookahead = _lookahead(mdp)
-    return _iterate(
-        lambda q: lookahead(q.amax(-1)), reference, lower_bound, init, tol, max_sweeps
-    )
+    return _iterate(lambda q: lookahead(q.amax(-1)), reference, lower_bound, init, tol, max_sweeps)
 
 
-def _demo_rows(
-    length: int, gamma: float, tol: float
-) -> tuple[list[tuple[str, str, int, int]], str]:
+def _demo_rows(length: int, gamma: float, tol: float) -> tuple[list[tuple[str, str, int, int]], str]:
     """(MDP, bound, V sweeps, Q sweeps) rows for the demo table, and a legend for it."""
     cases = []
     chain = chain_mdp(length, gamma)
@@ -397,10 +389,7 @@ def main(argv: list[str] | None = None) -> None:
     widths = [max(len(str(row[i])) for row in [header, *rows]) for i in range(4)]
     print(f"Sweeps until ||v - v*||_inf < {args.tol:g}, gamma = {args.gamma:g}")
     for row in [header, *rows]:
-        print(
-            f"{row[0]:<{widths[0]}}  {row[1]:<{widths[1]}}  "
-            f"{row[2]:>{widths[2]}}  {row[3]:>{widths[3]}}"
-        )
+        print(f"{row[0]:<{widths[0]}}  {row[1]:<{widths[1]}}  {row[2]:>{widths[2]}}  {row[3]:>{widths[3]}}")
     print(legend)
 
 

@@ -4,6 +4,7 @@
   (:func:`torchrl_lb.trainer.reference.config_reference`) in place of its marker;
 - ``benchmarks.md`` is the repository's BENCHMARKS.md, its links into ``docs/`` made relative to the site.
 """
+
 from __future__ import annotations
 
 import re

@@ -6,6 +6,7 @@ anything that orders rows by id draws other rows from one seed: TorchRL's ``Slic
 packs the stored rows sorted by id, so the sub-trajectory methods (``td_lambda``, ``retrace``, ``opt_tight``,
 ``q_lb``) did not repeat themselves with worker processes, nor resume exactly.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -70,8 +71,7 @@ class ArrivalOrderTrajIds:
         if flat.numel() and int(flat.min()) < 0:
             raise ValueError("Negative trajectory ids (TorchRL's padding of preempted batches) are no trajectory.")
         ids, id_of_row = torch.unique(flat, return_inverse=True)  # sorted
-        first_row = torch.full_like(ids, flat.numel()).scatter_reduce(0, id_of_row, torch.arange(flat.numel()),
-                                                                     "amin")
+        first_row = torch.full_like(ids, flat.numel()).scatter_reduce(0, id_of_row, torch.arange(flat.numel()), "amin")
         # Ids that go on from earlier batches keep their numbers; the others are numbered by first appearance.
         where = torch.searchsorted(self.open_raw, ids).clamp(max=max(self.open_raw.numel() - 1, 0))
         known = (self.open_raw[where] == ids) if self.open_raw.numel() else torch.zeros_like(ids, dtype=torch.bool)
@@ -97,8 +97,11 @@ class ArrivalOrderTrajIds:
         self.open_raw, self.open_new = self.open_raw[:0], self.open_new[:0]
 
     def state_dict(self) -> dict[str, Any]:
-        return {"next_id": torch.tensor(self.next_id), "open_raw": self.open_raw.clone(),
-                "open_new": self.open_new.clone()}
+        return {
+            "next_id": torch.tensor(self.next_id),
+            "open_raw": self.open_raw.clone(),
+            "open_new": self.open_new.clone(),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.next_id = int(state["next_id"])

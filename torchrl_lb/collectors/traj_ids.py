@@ -6,6 +6,7 @@ workers' episodes share ids, and a bound-making transform that follows episodes 
 unique ids.) ``UniqueTrajIds`` is a per-worker ``postproc`` that interleaves the id spaces:
 ``id * num_workers + worker``.
 """
+
 from __future__ import annotations
 
 from typing import Any, Callable
@@ -35,5 +36,10 @@ def ray_collector(create_env_fn: Callable, policy, *, num_collectors: int, **kwa
     from torchrl.collectors.distributed import RayCollector
 
     collector_kwargs = [{"postproc": UniqueTrajIds(i, num_collectors)} for i in range(num_collectors)]
-    return RayCollector([create_env_fn] * num_collectors, policy, num_collectors=num_collectors,
-                        collector_kwargs=collector_kwargs, **kwargs)
+    return RayCollector(
+        [create_env_fn] * num_collectors,
+        policy,
+        num_collectors=num_collectors,
+        collector_kwargs=collector_kwargs,
+        **kwargs,
+    )

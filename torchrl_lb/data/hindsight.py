@@ -4,6 +4,7 @@ If a transition's goal is replaced by the goal achieved ``d`` steps later in the
 actions reach it within ``d`` steps, so in a deterministic episodic task with -1/0 rewards its value is at least
 ``-(1 - gamma^d) / (1 - gamma)`` (paper, Section 3.1.1); with 0/1 rewards at least ``gamma^d``.
 """
+
 from __future__ import annotations
 
 import math
@@ -53,11 +54,12 @@ _SAMPLING = threading.local()
 
 #: Relative error allowed for the float64 formulas below, which avoid cancellation (``expm1``, ``log1p``): far
 #: above their few float64 roundings, far below float32's resolution.
-_GOAL_BOUND_MARGIN = 2.0 ** -40
+_GOAL_BOUND_MARGIN = 2.0**-40
 
 
-def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0",
-                        dtype: torch.dtype = torch.float32) -> torch.Tensor:
+def goal_distance_bound(
+    steps: torch.Tensor, gamma: float, rewards: str = "-1/0", dtype: torch.dtype = torch.float32
+) -> torch.Tensor:
     """The value of reaching a goal within ``steps`` (>= 1) steps: ``-(1 - gamma^d)/(1 - gamma)`` for -1/0
     rewards, ``gamma^d`` for 0/1 rewards; computed in float64, lowered by a margin that covers its rounding,
     and rounded toward ``-inf`` into ``dtype``, so that it is never above the exact value."""
@@ -71,7 +73,7 @@ def goal_distance_bound(steps: torch.Tensor, gamma: float, rewards: str = "-1/0"
         value = torch.expm1(exponent) / (1.0 - gamma)
     else:
         value = torch.exp(exponent)
-    lowered = value - value.abs() * _GOAL_BOUND_MARGIN - 2.0 ** -1000
+    lowered = value - value.abs() * _GOAL_BOUND_MARGIN - 2.0**-1000
     return round_down_to(lowered, dtype)
 
 
@@ -173,8 +175,11 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
                 "unit's windows to their anchors only when the buffer's own unit is a Sequence: use a "
                 "non-prioritized sampler with a Sequence sample unit."
             )
-        super().__init__(sample_unit=_RelabelUnit(self, sample_unit),
-                         collate_fn=_RelabelCollate(self, kwargs.pop("collate_fn", None)), **kwargs)
+        super().__init__(
+            sample_unit=_RelabelUnit(self, sample_unit),
+            collate_fn=_RelabelCollate(self, kwargs.pop("collate_fn", None)),
+            **kwargs,
+        )
         if not isinstance(self._storage, TensorStorage) or self._storage.ndim != 1:
             raise ValueError("HindsightReplayBuffer needs a 1-D TensorStorage (LazyTensorStorage, LazyMemmapStorage).")
         if not isinstance(self._writer, RoundRobinWriter):
@@ -331,8 +336,9 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         offset = torch.floor(torch.rand(num_her).to(device) * steps_left).long() + 1  # d, uniform in 1..steps_left
         goal_rows = (rows + offset - 1) % storage.max_size
         episode, step = stored[EPISODE_KEY], stored[STEP_KEY]
-        if not (torch.equal(episode[goal_rows], episode[rows])
-                and torch.equal(step[goal_rows], step[rows] + offset - 1)):
+        if not (
+            torch.equal(episode[goal_rows], episode[rows]) and torch.equal(step[goal_rows], step[rows] + offset - 1)
+        ):
             raise RuntimeError("Hindsight goal lookup left its episode: the storage was changed outside extend().")
         next_achieved = stored[unravel_key(("next", self.achieved_goal_key))]
         goal = next_achieved[goal_rows]
@@ -347,9 +353,11 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
         size, device = data.shape[0], data.device
         has_bound = self.bound_key in data.keys(True)
         kind = torch.where(
-            torch.isfinite(data[self.bound_key].reshape(-1)) if has_bound
+            torch.isfinite(data[self.bound_key].reshape(-1))
+            if has_bound
             else torch.zeros(size, dtype=torch.bool, device=device),
-            BOUND_KIND_RETURN, BOUND_KIND_NONE,
+            BOUND_KIND_RETURN,
+            BOUND_KIND_NONE,
         ).to(torch.int8)
         offsets = torch.zeros(size, dtype=torch.long, device=device)
         if goals is None:
@@ -413,8 +421,10 @@ class HindsightReplayBuffer(TensorDictReplayBuffer):
 
     # ------------------------------------------------------------------ state
     def _hindsight_state(self) -> dict:
-        return {"next_episode": self._next_episode,
-                "pending": None if self._pending is None else self._pending.to_dict()}
+        return {
+            "next_episode": self._next_episode,
+            "pending": None if self._pending is None else self._pending.to_dict(),
+        }
 
     def _load_hindsight_state(self, state: dict) -> None:
         self._next_episode = int(state["next_episode"])
@@ -480,8 +490,9 @@ class _RelabelUnit(_BufferHook, SampleUnit):
         super().__init__(buffer)
         self.unit = unit
 
-    def expand(self, index: torch.Tensor | tuple, info: dict[str, Any],
-               storage: Storage) -> tuple[torch.Tensor | tuple, dict[str, Any]]:
+    def expand(
+        self, index: torch.Tensor | tuple, info: dict[str, Any], storage: Storage
+    ) -> tuple[torch.Tensor | tuple, dict[str, Any]]:
         if self.unit is not None:
             index, info = self.unit.expand(index, info, storage)
         buffer, sampling = self._buffer(), _sampling()
@@ -506,11 +517,15 @@ class _RelabelCollate(_BufferHook):
         if buffer is not None and id(buffer) in sampling:
             drawn, sampling[id(buffer)] = sampling[id(buffer)], None
             if drawn is None:
-                raise RuntimeError("HindsightReplayBuffer's sample unit did not run before its collate_fn: the "
-                                   "batch could not be relabelled.")
+                raise RuntimeError(
+                    "HindsightReplayBuffer's sample unit did not run before its collate_fn: the "
+                    "batch could not be relabelled."
+                )
             if not isinstance(data, TensorDictBase) or data.ndim != 1:
-                raise RuntimeError("HindsightReplayBuffer samples 1-D TensorDict batches of transitions, got "
-                                   f"{type(data).__name__} of shape {getattr(data, 'shape', None)}.")
+                raise RuntimeError(
+                    "HindsightReplayBuffer samples 1-D TensorDict batches of transitions, got "
+                    f"{type(data).__name__} of shape {getattr(data, 'shape', None)}."
+                )
             buffer._relabel(data, drawn[0])
         return data if self.collate_fn is None else self.collate_fn(data)
 

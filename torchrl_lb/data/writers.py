@@ -7,6 +7,7 @@ transform), from the indices the round-robin writer returns. Rows of unfinished 
 ``(storage address, slot generation)``; a slot whose generation moved on (ring-buffer wrap-around, ``empty()``,
 another buffer sharing the storage) holds other data and is never back-filled.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,7 +41,6 @@ from torchrl_lb.transforms.discounting import (
 from torchrl_lb.transforms.multi_step import empty_windows, held_back
 
 
-
 class ReturnToGoSettings(Protocol):
     """What the writer reads of the :class:`~torchrl_lb.DiscountedReturnToGo` that attached it: its settings and
     the hooks through which it learns of rows that other write-time transforms hold back or lose. (A protocol,
@@ -65,6 +65,7 @@ class ReturnToGoSettings(Protocol):
     def arrived(self) -> None: ...
 
     def take_lost_rows(self) -> bool: ...
+
 
 __all__ = ["ReturnToGoWriter", "TensorDictReturnToGoWriter"]
 
@@ -137,8 +138,9 @@ class ReturnToGoWriter(RoundRobinWriter):
             "next_sequence": self._next_sequence,
             "grouping": self._grouping or "",
             "num_envs": -1 if self._num_envs is None else self._num_envs,
-            "layout": [] if self._layout is None else
-            [list(self._layout[0]), list(self._layout[1]), str(self._layout[2]).removeprefix("torch.")],
+            "layout": []
+            if self._layout is None
+            else [list(self._layout[0]), list(self._layout[1]), str(self._layout[2]).removeprefix("torch.")],
         }
 
     def _load_bookkeeping(self, state: dict[str, Any] | None) -> None:
@@ -155,11 +157,16 @@ class ReturnToGoWriter(RoundRobinWriter):
         if made_with != expected:
             self._clear_columns()
             if made_with is None:
-                reason = ("it does not say what its bounds were made with (saved by an older torchrl-lb), so they "
-                          "may bound another objective")
+                reason = (
+                    "it does not say what its bounds were made with (saved by an older torchrl-lb), so they "
+                    "may bound another objective"
+                )
             else:
-                differ = [f"{name}={made_with.get(name)!r} (this transform: {expected[name]!r})"
-                          for name in expected if made_with.get(name) != expected[name]]
+                differ = [
+                    f"{name}={made_with.get(name)!r} (this transform: {expected[name]!r})"
+                    for name in expected
+                    if made_with.get(name) != expected[name]
+                ]
                 reason = f"its bounds were made with {', '.join(differ)}"
             raise ValueError(
                 f"DiscountedReturnToGo refuses this replay-buffer state: {reason}. Its stored bounds were set to -inf "
@@ -171,8 +178,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         if missing:
             raise ValueError(f"Corrupt return-to-go writer state: missing {sorted(missing)}.")
         keys, rewards = state["pending_keys"], state["pending_rewards"]
-        if (keys.dtype != torch.int64 or keys.ndim != 2 or keys.shape[1] != NUM_KEYS
-                or rewards.shape != keys.shape[:1]):
+        if keys.dtype != torch.int64 or keys.ndim != 2 or keys.shape[1] != NUM_KEYS or rewards.shape != keys.shape[:1]:
             raise ValueError(
                 f"Corrupt return-to-go writer state: pending keys of shape {tuple(keys.shape)} ({keys.dtype}) and "
                 f"rewards of shape {tuple(rewards.shape)}; expected [N, {NUM_KEYS}] int64 and [N]."
@@ -318,7 +324,7 @@ class ReturnToGoWriter(RoundRobinWriter):
         bound, pending_keys, pending_rewards = resolved.bound, resolved.pending_keys, resolved.pending_rewards
         # Everything is validated; from here on the batch is accepted.
         settings, first = self.transform, self._next_sequence
-        feature_shape = reward_entry.shape[data.ndim:]
+        feature_shape = reward_entry.shape[data.ndim :]
         dtype = torch.float64 if reward_entry.dtype == torch.float64 else torch.float32
         if dtype == torch.float32:
             bound = narrow_down(bound)  # rounded toward -inf: narrowing never raises a bound
@@ -357,8 +363,18 @@ class ReturnToGoWriter(RoundRobinWriter):
         """:func:`~torchrl_lb.transforms.discounting.resolve_batch` on this writer's pending rows."""
         settings = self.transform
         return resolve_batch(
-            self._pending_keys, self._pending_rewards, group, merged, self._next_sequence, reward, done,
-            terminated, truncated, starts, settings.gamma, settings.floor_value,
+            self._pending_keys,
+            self._pending_rewards,
+            group,
+            merged,
+            self._next_sequence,
+            reward,
+            done,
+            terminated,
+            truncated,
+            starts,
+            settings.gamma,
+            settings.floor_value,
             math.nan if settings.reward_floor is None else settings.reward_floor,
         )
 
@@ -393,7 +409,9 @@ class ReturnToGoWriter(RoundRobinWriter):
         with self._lock:
             settings = self.transform
             if settings.reward_floor is not None and self.num_pending and self._layout is not None:
-                returns = truncated_returns(self._pending_keys, self._pending_rewards, settings.gamma, settings.floor_value)
+                returns = truncated_returns(
+                    self._pending_keys, self._pending_rewards, settings.gamma, settings.floor_value
+                )
                 self._fill(self._pending_keys, returns, *self._layout)
             self._reset_bookkeeping()
 
@@ -414,8 +432,10 @@ class ReturnToGoWriter(RoundRobinWriter):
         mask = data.get(_MASK_KEY, None)
         real = None if mask is None else _host(mask, bool)
         if real is not None and len(real) != shape.numel():
-            raise ValueError(f"DiscountedReturnToGo expects one {_MASK_KEY} flag per transition, got shape "
-                             f"{tuple(mask.shape)} for a batch of shape {tuple(shape)}.")
+            raise ValueError(
+                f"DiscountedReturnToGo expects one {_MASK_KEY} flag per transition, got shape "
+                f"{tuple(mask.shape)} for a batch of shape {tuple(shape)}."
+            )
         if traj is not None:
             if traj.numel() != shape.numel():
                 raise ValueError(
@@ -474,10 +494,18 @@ class ReturnToGoWriter(RoundRobinWriter):
         present = set(storage.get(slice(0, 1)).keys(True, True))
         if self.transform.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
             rows = (storage.max_size, *row_shape)
-            storage.set(torch.arange(storage.max_size), TensorDict({
-                self.transform.bound_key: torch.full((*rows, *feature_shape), -math.inf, dtype=dtype),
-                WRITE_SEQUENCE_KEY: torch.full(rows, -1, dtype=torch.long),
-            }, batch_size=rows, device=_device(storage)), set_cursor=False)
+            storage.set(
+                torch.arange(storage.max_size),
+                TensorDict(
+                    {
+                        self.transform.bound_key: torch.full((*rows, *feature_shape), -math.inf, dtype=dtype),
+                        WRITE_SEQUENCE_KEY: torch.full(rows, -1, dtype=torch.long),
+                    },
+                    batch_size=rows,
+                    device=_device(storage),
+                ),
+                set_cursor=False,
+            )
             present = set(storage.get(slice(0, 1)).keys(True, True))
             if self.transform.bound_key not in present or WRITE_SEQUENCE_KEY not in present:
                 raise RuntimeError(
@@ -496,8 +524,11 @@ class ReturnToGoWriter(RoundRobinWriter):
         if storage is None or not storage.initialized:
             return
         template = storage.get(slice(0, 1))
-        columns = {key: value for key, value in ((self.transform.bound_key, -math.inf), (WRITE_SEQUENCE_KEY, -1))
-                   if key in template.keys(True, True)}
+        columns = {
+            key: value
+            for key, value in ((self.transform.bound_key, -math.inf), (WRITE_SEQUENCE_KEY, -1))
+            if key in template.keys(True, True)
+        }
         if not columns:
             return
         slots = torch.ones(storage.max_size, dtype=torch.bool)
@@ -507,13 +538,24 @@ class ReturnToGoWriter(RoundRobinWriter):
         if not len(index):
             return
         rows = (len(index), *template.batch_size[1:])
-        storage.set(index, TensorDict({
-            key: torch.full((*rows, *template.get(key).shape[len(rows):]), value, dtype=template.get(key).dtype)
-            for key, value in columns.items()
-        }, batch_size=rows, device=_device(storage)), set_cursor=False)
+        storage.set(
+            index,
+            TensorDict(
+                {
+                    key: torch.full(
+                        (*rows, *template.get(key).shape[len(rows) :]), value, dtype=template.get(key).dtype
+                    )
+                    for key, value in columns.items()
+                },
+                batch_size=rows,
+                device=_device(storage),
+            ),
+            set_cursor=False,
+        )
 
-    def _fill(self, keys: np.ndarray, bounds: np.ndarray, row_shape: torch.Size, feature_shape: torch.Size,
-              dtype: torch.dtype) -> None:
+    def _fill(
+        self, keys: np.ndarray, bounds: np.ndarray, row_shape: torch.Size, feature_shape: torch.Size, dtype: torch.dtype
+    ) -> None:
         """Writes ``bounds`` into the stored rows ``keys`` whose slot still holds them (same generation)."""
         if not len(keys):
             return
@@ -527,15 +569,17 @@ class ReturnToGoWriter(RoundRobinWriter):
             write_live(column.view(-1).numpy(), sequence.view(-1).numpy(), keys, values, generations)
             return
         held = sequence.reshape(-1)[torch.from_numpy(keys[:, ADDRESS]).to(sequence.device)].numpy(force=True)
-        live = torch.from_numpy((generations == keys[:, GENERATION]) & (keys[:, GENERATION] >= 0)
-                                & (held == keys[:, SEQUENCE]))
+        live = torch.from_numpy(
+            (generations == keys[:, GENERATION]) & (keys[:, GENERATION] >= 0) & (held == keys[:, SEQUENCE])
+        )
         slots, within = keys[live.numpy(), ADDRESS] // row_size, keys[live.numpy(), ADDRESS] % row_size
         index = torch.from_numpy(slots)
         if len(row_shape):
             index = (index, *(torch.from_numpy(i) for i in np.unravel_index(within, tuple(row_shape))))
         patch = torch.from_numpy(values[live.numpy()]).view(len(slots), *feature_shape)
-        self._storage.set(index, TensorDict({self.transform.bound_key: patch}, batch_size=[len(slots)]),
-                          set_cursor=False)
+        self._storage.set(
+            index, TensorDict({self.transform.bound_key: patch}, batch_size=[len(slots)]), set_cursor=False
+        )
 
     def _drop_groups(self, groups: np.ndarray | None) -> None:
         """Forgets the unfinished episodes of ``groups`` (``None``: of every group): their stored rows keep
@@ -563,8 +607,12 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _count_unbounded(self, num_unbounded: int, terminated: bool) -> None:
         self._num_unbounded += num_unbounded
         self._seen_termination |= terminated
-        if (not self._warned_unbounded and not self._seen_termination and self.transform.reward_floor is None
-                and self._num_unbounded >= self.unbounded_warning_after):
+        if (
+            not self._warned_unbounded
+            and not self._seen_termination
+            and self.transform.reward_floor is None
+            and self._num_unbounded >= self.unbounded_warning_after
+        ):
             self._warned_unbounded = True
             warnings.warn(
                 f"DiscountedReturnToGo: {self._num_unbounded} transitions have been stored and closed without a "
@@ -619,8 +667,13 @@ def _read_steps(settings: ReturnToGoSettings, data: TensorDictBase, num_rows: in
     truncated = data.get(settings.truncated_key, None) if terminated is None else None
     starts = None if settings.init_key is None else data.get(settings.init_key, None)
     flat = []
-    for name, value in (("reward", reward_entry), ("done", done), ("terminated", terminated),
-                        ("truncated", truncated), ("init", starts)):
+    for name, value in (
+        ("reward", reward_entry),
+        ("done", done),
+        ("terminated", terminated),
+        ("truncated", truncated),
+        ("init", starts),
+    ):
         if value is None:
             flat.append(_ABSENT)
             continue
@@ -633,8 +686,14 @@ def _read_steps(settings: ReturnToGoSettings, data: TensorDictBase, num_rows: in
             value = value.float()  # NumPy has no bfloat16; the kernel reads float32 exactly
         flat.append(value.numpy(force=True).reshape(-1))
     reward, done, terminated, truncated, starts = flat
-    return reward_entry, reward, done.astype(bool, copy=False), terminated.astype(bool, copy=False), \
-        truncated.astype(bool, copy=False), starts.astype(bool, copy=False)
+    return (
+        reward_entry,
+        reward,
+        done.astype(bool, copy=False),
+        terminated.astype(bool, copy=False),
+        truncated.astype(bool, copy=False),
+        starts.astype(bool, copy=False),
+    )
 
 
 #: An absent optional entry, for the kernel.

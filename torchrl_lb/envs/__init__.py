@@ -1,4 +1,5 @@
 """Environments and env wrappers the ecosystem lacks."""
+
 from torchrl_lb.envs.episodic import EpisodicGoalWrapper
 
 __all__ = ["EpisodicGoalWrapper"]

@@ -5,6 +5,7 @@ signal that training treats as termination (for the TD target and the stored ret
 Everything is TorchRL's: ``GymEnv(..., frame_skip=4)`` on a ``NoFrameskip-v4`` game (sticky actions off),
 ``ToTensorImage``, ``GrayScale``, ``Resize``, ``CatFrames``, ``EndOfLifeTransform``, ``RewardClipping``.
 """
+
 from __future__ import annotations
 
 import gymnasium as gym

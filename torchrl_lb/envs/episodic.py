@@ -4,6 +4,7 @@ Gymnasium-robotics' Fetch tasks never terminate: an episode runs its 50 steps ev
 episodic variant (Sections 5.1.2, 5.4) ends the episode at the first success, which is what makes an
 empirical return (and the hindsight goal bound) meaningful: after termination the value is exactly 0.
 """
+
 from __future__ import annotations
 
 from typing import Any

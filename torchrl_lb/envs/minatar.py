@@ -8,6 +8,7 @@ turned into ``Cx10x10`` float32 for a convolutional network. MinAtar's sticky ac
 0.1 by default) make every game stochastic; with them off, Breakout is deterministic after reset, while
 Seaquest, Space Invaders, Asterix and Freeway still draw spawns, bullets or speeds from the env's random state.
 """
+
 from __future__ import annotations
 
 import gymnasium as gym

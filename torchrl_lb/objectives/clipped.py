@@ -1,4 +1,5 @@
 """The TD(0) target clamped to the range the values are known to lie in: the HER reference's ``clip_return``."""
+
 from __future__ import annotations
 
 import math
@@ -41,8 +42,15 @@ class ClippedTDEstimator(TD0Estimator):
         tensor([-10.0000,  -5.5000])
     """
 
-    def __init__(self, *, gamma: float | torch.Tensor, value_network, value_min: float | None = None,
-                 value_max: float | None = None, **kwargs) -> None:
+    def __init__(
+        self,
+        *,
+        gamma: float | torch.Tensor,
+        value_network,
+        value_min: float | None = None,
+        value_max: float | None = None,
+        **kwargs,
+    ) -> None:
         for name, value in (("value_min", value_min), ("value_max", value_max)):
             if value is not None and not math.isfinite(float(value)):
                 raise ValueError(f"{name} must be a finite number or None, got {value}.")

@@ -1,4 +1,5 @@
 """The lower-bounded TD(0) target, ``y <- (1 - alpha) * y + alpha * max(f, y)`` (paper, Eq. 5 and 6)."""
+
 from __future__ import annotations
 
 import math
@@ -90,8 +91,9 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
 
     default_keys = _AcceptedKeys
 
-    def __init__(self, *, gamma: float | torch.Tensor, value_network, alpha: float = 1.0,
-                 require_bound: bool = False, **kwargs) -> None:
+    def __init__(
+        self, *, gamma: float | torch.Tensor, value_network, alpha: float = 1.0, require_bound: bool = False, **kwargs
+    ) -> None:
         alpha = float(alpha)
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}.")
@@ -116,9 +118,7 @@ class LowerBoundedTDEstimator(ClippedTDEstimator):
         **kwargs,
     ) -> torch.Tensor:
         self._check_made_with()
-        target = super().value_estimate(
-            tensordict, target_params=target_params, next_value=next_value, **kwargs
-        )
+        target = super().value_estimate(tensordict, target_params=target_params, next_value=next_value, **kwargs)
         bound = tensordict.get(self.tensor_keys.lower_bound, None)
         if bound is None:
             if self.require_bound:

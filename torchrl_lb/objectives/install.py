@@ -1,4 +1,5 @@
 """``lower_bound(loss, ...)``: turn a TorchRL off-policy loss into its lower-bounded version in one call."""
+
 from __future__ import annotations
 
 import math
@@ -40,8 +41,19 @@ __all__ = ["lower_bound", "install_estimator", "SUPPORTED_LOSSES", "SELECTING_LO
 #: ``value_estimator.value_estimate`` (checked on TorchRL 0.14.1). Only these exact classes: a subclass may
 #: compute its target differently (:class:`~torchrl.objectives.TQCLoss` subclasses ``SACLoss``).
 SUPPORTED_LOSSES = (
-    DQNLoss, DDPGLoss, TD3Loss, SACLoss, DiscreteSACLoss, CrossQLoss, REDQLoss, TD3BCLoss, CQLLoss,
-    DiscreteCQLLoss, IQLLoss, DiscreteIQLLoss, QMixerLoss,
+    DQNLoss,
+    DDPGLoss,
+    TD3Loss,
+    SACLoss,
+    DiscreteSACLoss,
+    CrossQLoss,
+    REDQLoss,
+    TD3BCLoss,
+    CQLLoss,
+    DiscreteCQLLoss,
+    IQLLoss,
+    DiscreteIQLLoss,
+    QMixerLoss,
 )
 
 #: Supported losses that pass ``value_estimate`` only ``"next"``, the actor's inputs and the action of their
@@ -60,8 +72,16 @@ REFUSED_LOSSES = {
 
 # TD0Estimator settings carried over from the estimator being replaced.
 _ESTIMATOR_SETTINGS = (
-    "differentiable", "shifted", "average_rewards", "skip_existing", "deactivate_vmap",
-    "value_chunk_size", "num_chunks", "value_chunk_dim", "shifted_budget", "group_key",
+    "differentiable",
+    "shifted",
+    "average_rewards",
+    "skip_existing",
+    "deactivate_vmap",
+    "value_chunk_size",
+    "num_chunks",
+    "value_chunk_dim",
+    "shifted_budget",
+    "group_key",
 )
 
 
@@ -223,8 +243,9 @@ def _check_supported(loss: LossModule) -> None:
     )
 
 
-def install_estimator(loss: LossModule, estimator_class: type[TD0Estimator], *, keys: dict | None = None,
-                      **kwargs) -> LossModule:
+def install_estimator(
+    loss: LossModule, estimator_class: type[TD0Estimator], *, keys: dict | None = None, **kwargs
+) -> LossModule:
     """Replaces ``loss``'s TD(0) estimator by an ``estimator_class`` (a :class:`TD0Estimator` subclass) built with
     ``kwargs``, keeping the discount, the value-network wiring, the settings and the tensor keys of the one it
     replaces (the pitfalls of ``make_value_estimator`` with an instance, REFERENCE section 2), and its target
@@ -263,7 +284,9 @@ def _bound_key(requested: NestedKey | None, transforms: list[Transform]) -> Nest
     written = {unravel_key(t.bound_key) for t in transforms if hasattr(t, "bound_key")}
     if requested is None:
         if len(written) > 1:
-            raise ValueError(f"The buffer's transforms write bounds under several keys {sorted(written)}: pass bound_key.")
+            raise ValueError(
+                f"The buffer's transforms write bounds under several keys {sorted(written)}: pass bound_key."
+            )
         return written.pop() if written else LOWER_BOUND_KEY
     if written and unravel_key(requested) not in written:
         raise ValueError(
@@ -285,17 +308,25 @@ def _made_with(gamma: float, transforms: list[Transform]) -> dict[str, Any] | No
     for maker in makers:
         # The loss's done may be the bound's termination (TorchRL's Atari recipe ends both at a life loss): the
         # TD(0) target reads only the termination, and a done that is a termination ends no return early.
-        keys = {"reward": {maker.reward_key}, "done": {maker.done_key, maker.terminated_key},
-                "terminated": {maker.terminated_key}}
-        keys["terminated"] |= {_under_next(t.out_key) for t in transforms if isinstance(t, KeepNextTermination)
-                               and _under_next(t.terminated_key) == unravel_key(maker.terminated_key)}
+        keys = {
+            "reward": {maker.reward_key},
+            "done": {maker.done_key, maker.terminated_key},
+            "terminated": {maker.terminated_key},
+        }
+        keys["terminated"] |= {
+            _under_next(t.out_key)
+            for t in transforms
+            if isinstance(t, KeepNextTermination) and _under_next(t.terminated_key) == unravel_key(maker.terminated_key)
+        }
         for name, full in keys.items():
             relative = {_relative_to_next(key, maker, name) for key in full}
             allowed[name] = relative if name not in allowed else allowed[name] & relative
     for name, keys in allowed.items():
         if not keys:
-            raise ValueError(f"The buffer's bound makers read their {name} from different keys: no loss can read "
-                             "the one all their bounds were made with.")
+            raise ValueError(
+                f"The buffer's bound makers read their {name} from different keys: no loss can read "
+                "the one all their bounds were made with."
+            )
     return {"gamma": float(next(t.gamma for t in makers)), **{name: tuple(keys) for name, keys in allowed.items()}}
 
 

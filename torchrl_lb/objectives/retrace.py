@@ -1,4 +1,5 @@
 """The Retrace target (Munos et al., 2016) for TorchRL's off-policy losses, on sampled sub-trajectories."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
@@ -55,9 +56,17 @@ class RetraceEstimator(TD0Estimator):
     diagnostics_prefix = "retrace"  # where the trainer logs :attr:`diagnostics`
     default_keys = _AcceptedKeys
 
-    def __init__(self, *, gamma: float, value_network, lmbda: float, slice_len: int,
-                 taken_value: Callable[[TensorDictBase], torch.Tensor],
-                 log_prob: Callable[[TensorDictBase], torch.Tensor], **kwargs) -> None:
+    def __init__(
+        self,
+        *,
+        gamma: float,
+        value_network,
+        lmbda: float,
+        slice_len: int,
+        taken_value: Callable[[TensorDictBase], torch.Tensor],
+        log_prob: Callable[[TensorDictBase], torch.Tensor],
+        **kwargs,
+    ) -> None:
         if not 0.0 <= lmbda <= 1.0:
             raise ValueError(f"lmbda must be in [0, 1], got {lmbda}.")
         if slice_len < 1:
@@ -67,8 +76,13 @@ class RetraceEstimator(TD0Estimator):
         self.taken_value, self.log_prob = taken_value, log_prob
         self.diagnostics: dict[str, torch.Tensor] = {}
 
-    def value_estimate(self, tensordict: TensorDictBase, target_params: TensorDictBase | None = None,
-                       next_value: torch.Tensor | None = None, **kwargs) -> torch.Tensor:
+    def value_estimate(
+        self,
+        tensordict: TensorDictBase,
+        target_params: TensorDictBase | None = None,
+        next_value: torch.Tensor | None = None,
+        **kwargs,
+    ) -> torch.Tensor:
         target = super().value_estimate(tensordict, target_params=target_params, next_value=next_value, **kwargs)
         with torch.no_grad():
             traces = self.traces(tensordict)
@@ -81,8 +95,11 @@ class RetraceEstimator(TD0Estimator):
         done = self._ends(tensordict).view_as(target)
         slices = self.slice_len
         retrace = retrace_targets(
-            as_slices(target, slices), as_slices(taken, slices), as_slices(traces, slices),
-            as_slices(gamma, slices), as_slices(done, slices),
+            as_slices(target, slices),
+            as_slices(taken, slices),
+            as_slices(traces, slices),
+            as_slices(gamma, slices),
+            as_slices(done, slices),
         ).view_as(target)
         self.diagnostics = {
             "mean_trace": traces.mean().detach(),

@@ -5,6 +5,7 @@ Unlike value target lower bounding, the bounds constrain the value itself throug
 bounds (paper, Appendix A.5.2). The estimator leaves the loss's one-step target unchanged and records the
 bounds of the batch it last saw; :func:`value_bound_penalty` turns them into the extra loss.
 """
+
 from __future__ import annotations
 
 from typing import Callable
@@ -37,8 +38,16 @@ class OptimalityTighteningEstimator(TD0Estimator):
 
     diagnostics_prefix = "tightening"  # where the trainer logs :attr:`diagnostics`
 
-    def __init__(self, *, gamma: float, value_network, n_steps: int, slice_len: int,
-                 taken_value: Callable[[TensorDictBase], torch.Tensor], **kwargs) -> None:
+    def __init__(
+        self,
+        *,
+        gamma: float,
+        value_network,
+        n_steps: int,
+        slice_len: int,
+        taken_value: Callable[[TensorDictBase], torch.Tensor],
+        **kwargs,
+    ) -> None:
         if n_steps < 1:
             raise ValueError(f"n_steps must be positive, got {n_steps}.")
         super().__init__(gamma=gamma, value_network=value_network, **kwargs)
@@ -46,14 +55,20 @@ class OptimalityTighteningEstimator(TD0Estimator):
         self.bounds: tuple[torch.Tensor, torch.Tensor] | None = None
         self.diagnostics: dict[str, torch.Tensor] = {}
 
-    def value_estimate(self, tensordict: TensorDictBase, target_params: TensorDictBase | None = None,
-                       next_value: torch.Tensor | None = None, **kwargs) -> torch.Tensor:
+    def value_estimate(
+        self,
+        tensordict: TensorDictBase,
+        target_params: TensorDictBase | None = None,
+        next_value: torch.Tensor | None = None,
+        **kwargs,
+    ) -> torch.Tensor:
         if next_value is None:
             next_value = self._next_value(tensordict, target_params, kwargs=kwargs)
         target = super().value_estimate(tensordict, target_params=target_params, next_value=next_value, **kwargs)
         if tensordict.get(self.tensor_keys.steps_to_next_obs, None) is not None:
-            raise ValueError("Optimality tightening builds its own n-step returns: do not combine it with "
-                             "MultiStepTransform.")
+            raise ValueError(
+                "Optimality tightening builds its own n-step returns: do not combine it with MultiStepTransform."
+            )
         slices = self.slice_len
         keys = self.tensor_keys
         with torch.no_grad():
@@ -64,7 +79,8 @@ class OptimalityTighteningEstimator(TD0Estimator):
                 as_slices(taken, slices),
                 as_slices(tensordict.get(("next", keys.terminated)), slices),
                 as_slices(tensordict.get(("next", keys.done)) | tensordict.get(("next", keys.terminated)), slices),
-                float(self.gamma), self.n_steps,
+                float(self.gamma),
+                self.n_steps,
             )
         lower, upper = lower.view_as(target), upper.view_as(target)
         self.bounds = (lower, upper)
@@ -79,8 +95,9 @@ class OptimalityTighteningEstimator(TD0Estimator):
         return target
 
 
-def value_bound_penalty(value: torch.Tensor, lower: torch.Tensor | None = None, upper: torch.Tensor | None = None,
-                        coef: float = 1.0) -> torch.Tensor:
+def value_bound_penalty(
+    value: torch.Tensor, lower: torch.Tensor | None = None, upper: torch.Tensor | None = None, coef: float = 1.0
+) -> torch.Tensor:
     """``coef * mean(relu(lower - Q)^2 + relu(Q - upper)^2)``: a quadratic penalty on ``Q`` outside its bounds.
 
     ``value`` is ``[C, N]`` (one row per critic of an ensemble) or ``[N]``; the bounds are ``[N]`` (or ``[N, 1]``)

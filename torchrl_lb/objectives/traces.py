@@ -9,6 +9,7 @@ products, which for the short slices these methods use (``T <= 10``) costs a han
 * :func:`retrace_targets`: Munos et al. (2016), ``Q_t = y_t + gamma c_{t+1} (Q_{t+1} - Q'(s_{t+1}, a_{t+1}))``.
 * :func:`tightening_bounds`: He et al. (2016), the 2- to (K+1)-step lower and upper bounds of ``Q(s_t, a_t)``.
 """
+
 from __future__ import annotations
 
 import torch
@@ -42,8 +43,9 @@ def continues(done: torch.Tensor) -> torch.Tensor:
     return later & (ended_before == 0)
 
 
-def retrace_targets(target: torch.Tensor, taken_value: torch.Tensor, traces: torch.Tensor, gamma: torch.Tensor,
-                    done: torch.Tensor) -> torch.Tensor:
+def retrace_targets(
+    target: torch.Tensor, taken_value: torch.Tensor, traces: torch.Tensor, gamma: torch.Tensor, done: torch.Tensor
+) -> torch.Tensor:
     """The Retrace target of every row: ``Q_t = y_t + gamma_t c_{t+1} (Q_{t+1} - Q'(s_{t+1}, a_{t+1}))``.
 
     Unrolled, ``Q_t = y_t + sum_{j > t} (prod_{i = t}^{j - 1} gamma_i c_{i + 1}) (y_j - Q'(s_j, a_j))``, with no
@@ -68,9 +70,15 @@ def retrace_targets(target: torch.Tensor, taken_value: torch.Tensor, traces: tor
     return target + (products[..., :-1] * correction[:, None, 1:]).sum(-1)
 
 
-def tightening_bounds(reward: torch.Tensor, next_value: torch.Tensor, taken_value: torch.Tensor,
-                      terminated: torch.Tensor, done: torch.Tensor, gamma: float,
-                      n_steps: int) -> tuple[torch.Tensor, torch.Tensor]:
+def tightening_bounds(
+    reward: torch.Tensor,
+    next_value: torch.Tensor,
+    taken_value: torch.Tensor,
+    terminated: torch.Tensor,
+    done: torch.Tensor,
+    gamma: float,
+    n_steps: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
     """He et al.'s (2016) bounds of ``Q(s_t, a_t)`` from the transitions after and before row ``t``.
 
     With ``K = n_steps`` and ``m = k + 1`` for their ``k = 1..K`` (the one-step target is the TD loss's own):

@@ -4,6 +4,7 @@ checks. The training loop itself is the script's ``main()``, to be read top to b
 
 It needs the ``trainer`` extra (Hydra, gymnasium, tqdm): ``pip install "torchrl-lb[trainer]"``.
 """
+
 from torchrl_lb._extras import require
 
 for _module in ("omegaconf", "hydra", "gymnasium", "tqdm"):

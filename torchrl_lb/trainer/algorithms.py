@@ -2,6 +2,7 @@
 
 Every builder returns an :class:`Algorithm`; the training loop treats them all alike.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,8 +45,16 @@ from torchrl.objectives.utils import TargetNetUpdater
 from torchrl_lb._keys import STORED_ACTION_KEY
 from torchrl_lb.objectives import ClippedTDEstimator, install_estimator
 from torchrl_lb.trainer.envs import is_discrete
-from torchrl_lb.trainer.config import (AlgoConfig, CrossQConfig, DDPGConfig, DiscreteSACConfig, DQNConfig, REDQConfig,
-                                      SACConfig, TD3Config)
+from torchrl_lb.trainer.config import (
+    AlgoConfig,
+    CrossQConfig,
+    DDPGConfig,
+    DiscreteSACConfig,
+    DQNConfig,
+    REDQConfig,
+    SACConfig,
+    TD3Config,
+)
 from torchrl_lb.trainer.gsde import LATENT_KEY, NOISY_LOC_KEY, GSDEExploration, GSDEHead
 from torchrl_lb.trainer.networks import ConcatInputs, MinAtarCNN, NatureCNN
 from torchrl_lb.trainer.normalization import RunningNorm
@@ -146,8 +155,11 @@ def objective(losses: dict[str, torch.Tensor], *, actor_step: bool = True) -> to
     (:data:`ACTOR_TERMS`) when it is not the actor's turn; :meth:`Algorithm.backward` then clears whatever gradient
     still reaches the actor, so that Adam leaves it and its moments as a separate actor optimiser that does not step
     would (TD3, SB3's CrossQ)."""
-    return sum(value for key, value in losses.items()
-               if (key.startswith("loss_") or key == "loss") and (actor_step or key not in ACTOR_TERMS))
+    return sum(
+        value
+        for key, value in losses.items()
+        if (key.startswith("loss_") or key == "loss") and (actor_step or key not in ACTOR_TERMS)
+    )
 
 
 def make_td0_estimator(loss: LossModule, cfg: AlgoConfig) -> None:
@@ -196,8 +208,10 @@ class _Inputs:
             if self.keys == ["pixels"]:
                 raise ValueError("algo.network=mlp on stacked frames: use nature_cnn (or leave it null).")
             if len(self.shape) != 1:
-                raise ValueError(f"The observation has shape {tuple(self.shape)}: an MLP takes vectors; frames need "
-                                 "a convolutional torso (algo.network=minatar_cnn on env.kind=minatar).")
+                raise ValueError(
+                    f"The observation has shape {tuple(self.shape)}: an MLP takes vectors; frames need "
+                    "a convolutional torso (algo.network=minatar_cnn on env.kind=minatar)."
+                )
             return ConcatInputs(_mlp(self.size + extra, outputs, cfg), self.keys, self.norm)
         if extra:
             raise ValueError(f"algo.network={network} is supported with discrete actions (dqn, discrete_sac) only.")
@@ -207,8 +221,10 @@ class _Inputs:
             frames, size = self.shape[-3], self.shape[-1]
             return NatureCNN(frames, size, outputs, hidden=cfg.cnn_hidden)
         if len(self.keys) != 1 or len(self.shape) != 3:
-            raise ValueError(f"algo.network=minatar_cnn needs one channel-first frame observation (C x H x W, "
-                             f"env.kind=minatar), got {self.keys} of shape {tuple(self.shape)}.")
+            raise ValueError(
+                f"algo.network=minatar_cnn needs one channel-first frame observation (C x H x W, "
+                f"env.kind=minatar), got {self.keys} of shape {tuple(self.shape)}."
+            )
         channels, height, width = self.shape
         return MinAtarCNN(channels, height, width, outputs, hidden=cfg.cnn_hidden)
 
@@ -232,8 +248,13 @@ def _dqn(cfg: DQNConfig, env: EnvBase) -> Algorithm:
     greedy = EGreedyModule(
         env.action_spec, eps_init=cfg.eps_init, eps_end=cfg.eps_end, annealing_num_steps=cfg.eps_anneal_frames
     )
-    loss = DQNLoss(actor, action_space=env.action_spec, delay_value=True, double_dqn=cfg.double_dqn,
-                   loss_function=cfg.loss_function)
+    loss = DQNLoss(
+        actor,
+        action_space=env.action_spec,
+        delay_value=True,
+        double_dqn=cfg.double_dqn,
+        loss_function=cfg.loss_function,
+    )
     make_td0_estimator(loss, cfg)
     return Algorithm(
         loss=loss,
@@ -260,12 +281,19 @@ def _exploration(cfg: DDPGConfig, env: EnvBase, actor: TensorDictModule):
         # TorchRL scales a sigma-1 process by eps: the process of sigma eps, annealed like the Gaussian's std. It
         # restarts from 0 where the env's InitTracker marks an episode start.
         noise = OrnsteinUhlenbeckProcessModule(
-            env.action_spec, eps_init=cfg.sigma_init, eps_end=cfg.sigma_end, annealing_num_steps=cfg.sigma_anneal_frames,
-            theta=0.15, sigma=1.0, dt=0.01,
+            env.action_spec,
+            eps_init=cfg.sigma_init,
+            eps_end=cfg.sigma_end,
+            annealing_num_steps=cfg.sigma_anneal_frames,
+            theta=0.15,
+            sigma=1.0,
+            dt=0.01,
         )
     else:
         noise = AdditiveGaussianModule(
-            env.action_spec, sigma_init=cfg.sigma_init, sigma_end=cfg.sigma_end,
+            env.action_spec,
+            sigma_init=cfg.sigma_init,
+            sigma_end=cfg.sigma_end,
             annealing_num_steps=cfg.sigma_anneal_frames,
         )
     modules = [actor, noise]
@@ -286,8 +314,16 @@ def _deterministic_algorithm(cfg: DDPGConfig, env: EnvBase, loss: LossModule, ac
     if cfg.action_l2:
         scale = torch.maximum(high.abs(), env.action_spec.space.low.abs())
         extra_losses["loss_action_l2"] = ActionPenalty(actor, cfg.action_l2, scale)
-    return Algorithm(loss, actor, exploration, _soft_update(cfg, loss), anneal, normalizer=inputs.norm,
-                     action_spec=env.action_spec, extra_losses=extra_losses)
+    return Algorithm(
+        loss,
+        actor,
+        exploration,
+        _soft_update(cfg, loss),
+        anneal,
+        normalizer=inputs.norm,
+        action_spec=env.action_spec,
+        extra_losses=extra_losses,
+    )
 
 
 class ActionPenalty:
@@ -317,8 +353,10 @@ class ActionPenalty:
         if seen is None:
             return None
         inputs, action = seen
-        same = all(kept.data_ptr() == batch.get(key).data_ptr() and kept.shape == batch.get(key).shape
-                   for kept, key in zip(inputs, self.actor.in_keys))
+        same = all(
+            kept.data_ptr() == batch.get(key).data_ptr() and kept.shape == batch.get(key).shape
+            for kept, key in zip(inputs, self.actor.in_keys)
+        )
         return action if same else None
 
     def __call__(self, batch: TensorDictBase) -> torch.Tensor:
@@ -332,8 +370,13 @@ class ActionPenalty:
 def _ddpg(cfg: DDPGConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor = _deterministic_actor(inputs, cfg, env)
-    loss = DDPGLoss(actor, _critic(inputs, _action_dim(env), cfg), delay_actor=True, delay_value=True,
-                    loss_function=cfg.loss_function)
+    loss = DDPGLoss(
+        actor,
+        _critic(inputs, _action_dim(env), cfg),
+        delay_actor=True,
+        delay_value=True,
+        loss_function=cfg.loss_function,
+    )
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
 
@@ -341,8 +384,13 @@ def _td3(cfg: TD3Config, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor = _deterministic_actor(inputs, cfg, env)
     loss = TD3Loss(
-        actor, _critic(inputs, _action_dim(env), cfg), action_spec=env.action_spec, num_qvalue_nets=2,
-        policy_noise=cfg.policy_noise, noise_clip=cfg.noise_clip, loss_function=cfg.loss_function,
+        actor,
+        _critic(inputs, _action_dim(env), cfg),
+        action_spec=env.action_spec,
+        num_qvalue_nets=2,
+        policy_noise=cfg.policy_noise,
+        noise_clip=cfg.noise_clip,
+        loss_function=cfg.loss_function,
     )
     return _deterministic_algorithm(cfg, env, loss, actor, inputs)
 
@@ -354,23 +402,32 @@ def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> tuple[P
     if cfg.exploration == "gsde":
         if inputs.keys == ["pixels"]:
             raise ValueError("algo.exploration=gsde is built for vector observations.")
-        features = MLP(in_features=inputs.size, out_features=cfg.hidden[-1], num_cells=list(cfg.hidden[:-1]),
-                       activation_class=nn.ReLU, activate_last_layer=True)
-        head = GSDEHead(cfg.hidden[-1], _action_dim(env), log_std_init=cfg.gsde_log_std_init,
-                        expln=cfg.gsde_expln)
+        features = MLP(
+            in_features=inputs.size,
+            out_features=cfg.hidden[-1],
+            num_cells=list(cfg.hidden[:-1]),
+            activation_class=nn.ReLU,
+            activate_last_layer=True,
+        )
+        head = GSDEHead(cfg.hidden[-1], _action_dim(env), log_std_init=cfg.gsde_log_std_init, expln=cfg.gsde_expln)
         module = TensorDictSequential(
             TensorDictModule(ConcatInputs(features, inputs.keys, inputs.norm), inputs.keys, [LATENT_KEY]),
             TensorDictModule(head, [LATENT_KEY], ["loc", "scale"]),
         )
     else:
         module = TensorDictModule(
-            nn.Sequential(inputs.net(2 * _action_dim(env), cfg), NormalParamExtractor()), inputs.keys,
+            nn.Sequential(inputs.net(2 * _action_dim(env), cfg), NormalParamExtractor()),
+            inputs.keys,
             ["loc", "scale"],
         )
     space = env.action_spec.space
     actor = ProbabilisticActor(
-        module, in_keys=["loc", "scale"], spec=env.action_spec, distribution_class=TanhNormal,
-        distribution_kwargs={"low": space.low, "high": space.high}, return_log_prob=False,
+        module,
+        in_keys=["loc", "scale"],
+        spec=env.action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": space.low, "high": space.high},
+        return_log_prob=False,
     )
     if cfg.exploration != "gsde":
         return actor, actor
@@ -382,15 +439,27 @@ def _tanh_normal_actor(inputs: _Inputs, cfg: SACConfig, env: EnvBase) -> tuple[P
 def _sac_family_kwargs(cfg: SACConfig, env: EnvBase) -> dict:
     """What SAC, REDQ and CrossQ's TorchRL losses are all built with: the action box, the entropy temperature
     and the critic's loss."""
-    return {"action_spec": env.action_spec, "alpha_init": cfg.alpha_init, "fixed_alpha": cfg.fixed_alpha,
-            "loss_function": cfg.loss_function}
+    return {
+        "action_spec": env.action_spec,
+        "alpha_init": cfg.alpha_init,
+        "fixed_alpha": cfg.fixed_alpha,
+        "loss_function": cfg.loss_function,
+    }
 
 
-def _stochastic_algorithm(cfg: SACConfig, env: EnvBase, loss: LossModule, actor, exploration, inputs: _Inputs,
-                          target_updater: TargetNetUpdater | None) -> Algorithm:
+def _stochastic_algorithm(
+    cfg: SACConfig,
+    env: EnvBase,
+    loss: LossModule,
+    actor,
+    exploration,
+    inputs: _Inputs,
+    target_updater: TargetNetUpdater | None,
+) -> Algorithm:
     make_td0_estimator(loss, cfg)
-    return Algorithm(loss, actor, exploration, target_updater, _no_anneal, normalizer=inputs.norm,
-                     action_spec=env.action_spec)
+    return Algorithm(
+        loss, actor, exploration, target_updater, _no_anneal, normalizer=inputs.norm, action_spec=env.action_spec
+    )
 
 
 def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
@@ -403,8 +472,13 @@ def _sac(cfg: SACConfig, env: EnvBase) -> Algorithm:
 def _redq(cfg: REDQConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor, exploration = _tanh_normal_actor(inputs, cfg, env)
-    loss = REDQLoss(actor, _critic(inputs, _action_dim(env), cfg), num_qvalue_nets=cfg.num_qvalue_nets,
-                    sub_sample_len=cfg.sub_sample_len, **_sac_family_kwargs(cfg, env))
+    loss = REDQLoss(
+        actor,
+        _critic(inputs, _action_dim(env), cfg),
+        num_qvalue_nets=cfg.num_qvalue_nets,
+        sub_sample_len=cfg.sub_sample_len,
+        **_sac_family_kwargs(cfg, env),
+    )
     # REDQLoss registers its target-entropy buffer on first use: make it now, so that a fresh loss has the
     # buffer a checkpoint holds (else resuming fails with an unexpected key).
     _ = loss.target_entropy
@@ -417,8 +491,9 @@ def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> Va
         raise ValueError("algo=crossq is built for vector observations.")
 
     def renorm(width: int) -> BatchRenorm1d:
-        return BatchRenorm1d(width, momentum=cfg.batch_renorm_momentum, eps=cfg.batch_renorm_eps,
-                             warmup_steps=cfg.batch_renorm_warmup)
+        return BatchRenorm1d(
+            width, momentum=cfg.batch_renorm_momentum, eps=cfg.batch_renorm_eps, warmup_steps=cfg.batch_renorm_warmup
+        )
 
     width = inputs.size + act_dim
     layers: list[nn.Module] = [renorm(width)]
@@ -426,15 +501,17 @@ def _renormalized_critic(inputs: _Inputs, act_dim: int, cfg: CrossQConfig) -> Va
         layers += [nn.Linear(width, hidden), nn.ReLU(), renorm(hidden)]
         width = hidden
     layers.append(nn.Linear(width, 1))
-    return ValueOperator(ConcatInputs(nn.Sequential(*layers), inputs.keys, inputs.norm),
-                         in_keys=[*inputs.keys, "action"])
+    return ValueOperator(
+        ConcatInputs(nn.Sequential(*layers), inputs.keys, inputs.norm), in_keys=[*inputs.keys, "action"]
+    )
 
 
 def _crossq(cfg: CrossQConfig, env: EnvBase) -> Algorithm:
     inputs = _Inputs(cfg, env)
     actor, exploration = _tanh_normal_actor(inputs, cfg, env)
-    loss = CrossQLoss(actor, _renormalized_critic(inputs, _action_dim(env), cfg), num_qvalue_nets=2,
-                      **_sac_family_kwargs(cfg, env))
+    loss = CrossQLoss(
+        actor, _renormalized_critic(inputs, _action_dim(env), cfg), num_qvalue_nets=2, **_sac_family_kwargs(cfg, env)
+    )
     return _stochastic_algorithm(cfg, env, loss, actor, exploration, inputs, None)  # CrossQ: no target networks
 
 
@@ -455,18 +532,27 @@ def _target_entropy(cfg: DiscreteSACConfig, num_actions: int) -> str | float:
 def _discrete_sac(cfg: DiscreteSACConfig, env: EnvBase) -> Algorithm:
     inputs, num_actions = _Inputs(cfg, env), _action_dim(env)
     actor = ProbabilisticActor(
-        TensorDictModule(inputs.net(num_actions, cfg), inputs.keys, ["logits"]), in_keys=["logits"],
-        spec=env.action_spec, distribution_class=OneHotCategorical, return_log_prob=False,
+        TensorDictModule(inputs.net(num_actions, cfg), inputs.keys, ["logits"]),
+        in_keys=["logits"],
+        spec=env.action_spec,
+        distribution_class=OneHotCategorical,
+        return_log_prob=False,
     )
     critic = ValueOperator(inputs.net(num_actions, cfg), in_keys=inputs.keys, out_keys=["action_value"])
     loss = DiscreteSACLoss(
-        actor, critic, action_space=env.action_spec, num_actions=num_actions, num_qvalue_nets=2,
-        target_entropy_weight=cfg.target_entropy_weight, target_entropy=_target_entropy(cfg, num_actions),
+        actor,
+        critic,
+        action_space=env.action_spec,
+        num_actions=num_actions,
+        num_qvalue_nets=2,
+        target_entropy_weight=cfg.target_entropy_weight,
+        target_entropy=_target_entropy(cfg, num_actions),
         loss_function=cfg.loss_function,
     )
     make_td0_estimator(loss, cfg)
-    return Algorithm(loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm,
-                     action_spec=env.action_spec)
+    return Algorithm(
+        loss, actor, actor, _soft_update(cfg, loss), _no_anneal, normalizer=inputs.norm, action_spec=env.action_spec
+    )
 
 
 #: name -> (builder, whether it needs discrete actions)

@@ -1,4 +1,5 @@
 """The run's plumbing, from TorchRL parts: seeding, the collector and its env resets, the logger."""
+
 from __future__ import annotations
 
 import os
@@ -18,8 +19,15 @@ from torchrl_lb.trainer.choices import CollectorKind, LoggerKind, Optimizer
 from torchrl_lb.trainer.config import AlgoConfig, CollectorConfig, EnvConfig, LoggerConfig
 from torchrl_lb.trainer.envs import env_factory
 
-__all__ = ["seed_everything", "trajectory_numbering", "make_collector", "make_optimizer", "sync_policy_weights",
-           "reset_envs", "make_logger"]
+__all__ = [
+    "seed_everything",
+    "trajectory_numbering",
+    "make_collector",
+    "make_optimizer",
+    "sync_policy_weights",
+    "reset_envs",
+    "make_logger",
+]
 
 
 _MULTI_PROCESS = {CollectorKind.multi_sync: MultiSyncCollector, CollectorKind.multi_async: MultiAsyncCollector}
@@ -43,13 +51,28 @@ def make_optimizer(cfg: AlgoConfig, parameters) -> torch.optim.Optimizer:
     reference DQN runs it (``rmsprop_alpha``, ``rmsprop_eps``, ``rmsprop_momentum``, ``rmsprop_centered``)."""
     if Optimizer(cfg.optimizer) is Optimizer.adam:
         return torch.optim.Adam(parameters, lr=cfg.lr, eps=cfg.adam_eps, betas=(cfg.adam_beta1, 0.999))
-    return torch.optim.RMSprop(parameters, lr=cfg.lr, alpha=cfg.rmsprop_alpha, eps=cfg.rmsprop_eps,
-                               momentum=cfg.rmsprop_momentum, centered=cfg.rmsprop_centered)
+    return torch.optim.RMSprop(
+        parameters,
+        lr=cfg.lr,
+        alpha=cfg.rmsprop_alpha,
+        eps=cfg.rmsprop_eps,
+        momentum=cfg.rmsprop_momentum,
+        centered=cfg.rmsprop_centered,
+    )
 
 
-def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, frames_per_batch: int,
-                   total_frames: int, init_random_frames: int, seed: int, frames_done: int = 0,
-                   postproc: ArrivalOrderTrajIds | None = None):
+def make_collector(
+    cfg: CollectorConfig,
+    env: EnvConfig,
+    algo: Algorithm,
+    *,
+    frames_per_batch: int,
+    total_frames: int,
+    init_random_frames: int,
+    seed: int,
+    frames_done: int = 0,
+    postproc: ArrivalOrderTrajIds | None = None,
+):
     """TorchRL's collector of kind ``cfg.kind``, its envs reset with the seed of step ``frames_done``.
 
     A resumed run then loads the collector's state (``load_state_dict``), frame counters included, so it is
@@ -77,11 +100,18 @@ def make_collector(cfg: CollectorConfig, env: EnvConfig, algo: Algorithm, *, fra
     if kind is CollectorKind.single:
         collector = Collector(env_factory(env, cfg.num_envs), **kwargs)
     elif kind in _MULTI_PROCESS:
-        collector = _MULTI_PROCESS[kind]([env_factory(env, cfg.num_envs)] * cfg.num_workers, postproc=postproc,
-                                         **kwargs)
+        collector = _MULTI_PROCESS[kind](
+            [env_factory(env, cfg.num_envs)] * cfg.num_workers, postproc=postproc, **kwargs
+        )
     else:
-        collector = ray_collector(env_factory(env, cfg.num_envs), num_collectors=cfg.num_workers, sync=cfg.sync,
-                                  ray_init_config=dict(cfg.ray_init), weight_sync_schemes={}, **kwargs)
+        collector = ray_collector(
+            env_factory(env, cfg.num_envs),
+            num_collectors=cfg.num_workers,
+            sync=cfg.sync,
+            ray_init_config=dict(cfg.ray_init),
+            weight_sync_schemes={},
+            **kwargs,
+        )
     reset_envs(collector, seed + frames_done, postproc)
     return collector
 

@@ -30,6 +30,7 @@ trainer would otherwise run code as soon as it is read, but the rest is still re
 and by TensorDict's memory-map loader (which looks up, and for a tensorclass imports, the class each
 ``meta.json`` names), and none of it is checked for plausible values.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -81,8 +82,9 @@ PREFETCH_FILE = "prefetch.pkl"
 #: writes (none is built with ``prefetch``), so the only ``prefetch.pkl`` a resume accepts.
 NO_PREFETCH_STATE = {"version": 1, "capacity": 0, "queue": ()}
 #: Its bytes as ``pickle.dump`` writes it (TorchRL uses the default protocol: 4 up to Python 3.13, 5 from 3.14).
-_NO_PREFETCH_PICKLES = frozenset(pickle.dumps(NO_PREFETCH_STATE, protocol=protocol)
-                                 for protocol in range(2, pickle.HIGHEST_PROTOCOL + 1))
+_NO_PREFETCH_PICKLES = frozenset(
+    pickle.dumps(NO_PREFETCH_STATE, protocol=protocol) for protocol in range(2, pickle.HIGHEST_PROTOCOL + 1)
+)
 #: Names of pickles: TorchRL's prefetch.pkl, TensorDict's pickle.pkl (non-tensor data) and other.pickle.
 _PICKLE_SUFFIXES = (".pkl", ".pickle")
 
@@ -107,13 +109,17 @@ def check_pickles(path: str | Path) -> None:
         if file.suffix.lower() not in _PICKLE_SUFFIXES:
             continue
         if file.name != PREFETCH_FILE or not file.is_file():
-            raise CheckpointError(f"{file} is a pickle, which this trainer never writes (unpickling it could run "
-                                  "any code); refused unread.")
+            raise CheckpointError(
+                f"{file} is a pickle, which this trainer never writes (unpickling it could run "
+                "any code); refused unread."
+            )
         if file.stat().st_size > max(map(len, _NO_PREFETCH_PICKLES)) or file.read_bytes() not in _NO_PREFETCH_PICKLES:
-            raise CheckpointError(f"{file} is not the prefetch state of a buffer that does not prefetch "
-                                  f"({NO_PREFETCH_STATE!r}), the only one this trainer writes; refused unread, since "
-                                  "unpickling it could run any code (a prefetching buffer's queue is not "
-                                  "checkpointed).")
+            raise CheckpointError(
+                f"{file} is not the prefetch state of a buffer that does not prefetch "
+                f"({NO_PREFETCH_STATE!r}), the only one this trainer writes; refused unread, since "
+                "unpickling it could run any code (a prefetching buffer's queue is not "
+                "checkpointed)."
+            )
 
 
 class FileDigestAdapter(CheckpointAdapter):
@@ -137,16 +143,26 @@ class FileDigestAdapter(CheckpointAdapter):
         check_pickles(path)  # what a resume would refuse is not written (a prefetching buffer, pickled data)
         digests = {
             file.relative_to(path).as_posix(): {"size": file.stat().st_size, "sha256": _sha256(file)}
-            for file in sorted(path.rglob("*")) if file.is_file()
+            for file in sorted(path.rglob("*"))
+            if file.is_file()
         }
         with (path / DIGEST_FILE).open("w", encoding="utf-8") as file:
             json.dump(digests, file, indent=1, sort_keys=True)
         return value
 
-    def load(self, component: Any, path: Path, *, map_location: Any, tensor_load_kwargs: Mapping[str, Any],
-             args: tuple[Any, ...], kwargs: Mapping[str, Any]) -> Any:
-        return self.adapter.load(component, path, map_location=map_location,
-                                 tensor_load_kwargs=tensor_load_kwargs, args=args, kwargs=kwargs)
+    def load(
+        self,
+        component: Any,
+        path: Path,
+        *,
+        map_location: Any,
+        tensor_load_kwargs: Mapping[str, Any],
+        args: tuple[Any, ...],
+        kwargs: Mapping[str, Any],
+    ) -> Any:
+        return self.adapter.load(
+            component, path, map_location=map_location, tensor_load_kwargs=tensor_load_kwargs, args=args, kwargs=kwargs
+        )
 
 
 def _default_adapter(component: Any) -> CheckpointAdapter:
@@ -174,8 +190,14 @@ class VerifiedCheckpoint(Checkpoint):
         {'policy'}
     """
 
-    def register(self, name: str, component: Any, *, adapter: CheckpointAdapter | None = None,
-                 options: CheckpointOptions | None = None) -> VerifiedCheckpoint:
+    def register(
+        self,
+        name: str,
+        component: Any,
+        *,
+        adapter: CheckpointAdapter | None = None,
+        options: CheckpointOptions | None = None,
+    ) -> VerifiedCheckpoint:
         """Registers ``component`` under ``name``, saved by ``adapter`` (by default TorchRL's adapter for its
         kind) with its files' digests."""
         adapter = FileDigestAdapter(adapter if adapter is not None else _default_adapter(component))
@@ -220,8 +242,9 @@ class VerifiedCheckpoint(Checkpoint):
                 if _sha256(file) != expected["sha256"]:
                     raise CheckpointError(f"{file} does not have the SHA-256 it had when saved (altered).")
 
-    def load(self, path: str | Path, *, components: Collection[str] | None = None, verify: bool = True,
-             **kwargs: Any) -> CheckpointLoadResult:
+    def load(
+        self, path: str | Path, *, components: Collection[str] | None = None, verify: bool = True, **kwargs: Any
+    ) -> CheckpointLoadResult:
         """TorchRL's :meth:`~torchrl.checkpoint.Checkpoint.load`, after :meth:`verify` of the requested
         components unless ``verify=False`` (when they were verified already); :func:`check_pickles` runs even
         then."""
@@ -247,7 +270,7 @@ def latest_checkpoint(rotation: CheckpointRotation) -> Path:
     if not directory.exists():  # (nothing is created here: a mistyped resume= leaves no directory behind)
         missing = directory.parent if not directory.parent.exists() else directory
         raise FileNotFoundError(f"No checkpoint to resume from under {directory}: {missing} does not exist.")
-    named = sorted(path for path in directory.glob(f"{_PREFIX}-*") if path.name[len(_PREFIX) + 1:].isdigit())
+    named = sorted(path for path in directory.glob(f"{_PREFIX}-*") if path.name[len(_PREFIX) + 1 :].isdigit())
     latest = rotation.latest()
     if named and named[-1] != latest:
         raise CheckpointError(
@@ -255,8 +278,9 @@ def latest_checkpoint(rotation: CheckpointRotation) -> Path:
             f"{named[-1] / 'manifest.json'} is missing or unreadable. Delete it to resume from the previous one."
         )
     if latest is None:
-        older = " (those under frames_<n>/ were written by an older torchrl_lb)" if any(
-            directory.glob("frames_*")) else ""
+        older = (
+            " (those under frames_<n>/ were written by an older torchrl_lb)" if any(directory.glob("frames_*")) else ""
+        )
         raise FileNotFoundError(f"No checkpoint to resume from under {directory}{older}.")
     return latest
 
@@ -286,9 +310,11 @@ def config_differences(saved: Mapping[str, Any], current: Mapping[str, Any]) -> 
     """``"key: saved -> current"`` for every dotted key whose value differs (``<absent>`` where missing)."""
     saved, current = _flatten(saved), _flatten(current)
     absent = "<absent>"
-    return [f"{key}: {saved.get(key, absent)} -> {current.get(key, absent)}"
-            for key in sorted(saved.keys() | current.keys())
-            if saved.get(key, absent) != current.get(key, absent)]
+    return [
+        f"{key}: {saved.get(key, absent)} -> {current.get(key, absent)}"
+        for key in sorted(saved.keys() | current.keys())
+        if saved.get(key, absent) != current.get(key, absent)
+    ]
 
 
 def check_resumable(path: Path, config: Mapping[str, Any]) -> None:
@@ -313,8 +339,10 @@ def check_resumable(path: Path, config: Mapping[str, Any]) -> None:
 def run_config(cfg: DictConfig) -> dict:
     """What must match between a run and its resumption: everything but how it is watched, where it writes
     (Hydra's output directory of the resuming call), how it is resumed, or how many checkpoints are kept."""
-    config = {key: OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
-              for key, value in ((key, cfg[key]) for key in cfg if key not in _NOT_COMPARED)}
+    config = {
+        key: OmegaConf.to_container(value, resolve=True) if isinstance(value, DictConfig) else value
+        for key, value in ((key, cfg[key]) for key in cfg if key not in _NOT_COMPARED)
+    }
     config["checkpoint"].pop("keep")
     return config
 
@@ -333,8 +361,9 @@ def restore(cfg: DictConfig, rotation: CheckpointRotation, checkpoint: VerifiedC
     try:
         check_pickles(path)
     except CheckpointError as error:
-        raise CheckpointError(f"Checkpoint {path} cannot be resumed: {error} Only resume checkpoints you "
-                              "trust.") from error
+        raise CheckpointError(
+            f"Checkpoint {path} cannot be resumed: {error} Only resume checkpoints you trust."
+        ) from error
     check_resumable(path, run_config(cfg))
     try:
         checkpoint.verify(path)
@@ -349,8 +378,10 @@ def load_components(checkpoint: VerifiedCheckpoint, path: Path, components: list
     got them (written by a version of torchrl-lb that did not save them: resume it with that version)."""
     missing = sorted(set(components) - set(Checkpoint.manifest(path)["components"]))
     if missing:
-        raise CheckpointError(f"Checkpoint {path} has no {', '.join(map(repr, missing))}: it was written by an "
-                              "older version of torchrl-lb, which did not save them. Resume it with that version.")
+        raise CheckpointError(
+            f"Checkpoint {path} has no {', '.join(map(repr, missing))}: it was written by an "
+            "older version of torchrl-lb, which did not save them. Resume it with that version."
+        )
     try:
         checkpoint.load(path, components=components, verify=False)
     except Exception as error:  # noqa: BLE001 - any failure here means the checkpoint cannot be used

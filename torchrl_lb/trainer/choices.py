@@ -3,12 +3,23 @@ composed, naming the ones it accepts (``algo.optimizer=sgd``: "Invalid value 'sg
 rmsprop]"). They are ``StrEnum`` s, so a value still compares equal to its string (``cfg.env.kind == "atari"``) and
 is written as that string in YAML, JSON and logs.
 """
+
 from __future__ import annotations
 
 from enum import StrEnum
 
-__all__ = ["EnvKind", "CollectorKind", "LoggerKind", "StorageKind", "EvalPolicy", "LossFunction", "Optimizer",
-           "Network", "ActionNoise", "Exploration"]
+__all__ = [
+    "EnvKind",
+    "CollectorKind",
+    "LoggerKind",
+    "StorageKind",
+    "EvalPolicy",
+    "LossFunction",
+    "Optimizer",
+    "Network",
+    "ActionNoise",
+    "Exploration",
+]
 
 
 class EnvKind(StrEnum):

@@ -9,6 +9,7 @@ Hydra lets into a structured config, is refused next unless it goes into a dict 
 
     python sota-implementations/train.py algo=dqn algo.lr=3e-4 method=lb_dr --cfg job   # the composed config
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -31,8 +32,23 @@ from torchrl_lb.trainer.choices import (
 from torchrl_lb.trainer.ranges import COUNT, POSITIVE, POSITIVE_INT, UNIT, Range, knob
 
 __all__ = [
-    "TrainConfig", "EnvConfig", "AlgoConfig", "DQNConfig", "DiscreteSACConfig", "DDPGConfig", "TD3Config",
-    "SACConfig", "REDQConfig", "CrossQConfig", "algorithm_type", "MethodConfig", "CollectorConfig", "LoggerConfig", "BufferConfig", "CheckpointConfig", "EvalConfig",
+    "TrainConfig",
+    "EnvConfig",
+    "AlgoConfig",
+    "DQNConfig",
+    "DiscreteSACConfig",
+    "DDPGConfig",
+    "TD3Config",
+    "SACConfig",
+    "REDQConfig",
+    "CrossQConfig",
+    "algorithm_type",
+    "MethodConfig",
+    "CollectorConfig",
+    "LoggerConfig",
+    "BufferConfig",
+    "CheckpointConfig",
+    "EvalConfig",
 ]
 
 
@@ -46,7 +62,8 @@ class EnvConfig:
     gym_module: Optional[str] = None  # imported first, to register the id (gymnasium_robotics)
     # Extra gymnasium.make arguments (a Pioneer backend); add one with `+env.make_kwargs.<name>=<value>`.
     make_kwargs: Dict[str, Any] = field(default_factory=dict)
-    max_episode_steps: Optional[int] = knob(None, Range(1, integer=True, nullable=True))  # null: the id's own time limit
+    # null: the id's own time limit
+    max_episode_steps: Optional[int] = knob(None, Range(1, integer=True, nullable=True))
     reward_threshold: Optional[float] = None  # the return that counts as solved (the report's threshold)
     # The smallest reward per step: bounds the tail of a truncated episode (lb_dr); null: unknown, no bound.
     reward_floor: Optional[float] = knob(None, Range(nullable=True))
@@ -82,10 +99,12 @@ class AlgoConfig:
     name: str = MISSING
     gamma: float = knob(0.99, Range(0.0, 1.0, low_open=True))
     lr: float = knob(1.0e-3, POSITIVE)
-    lr_end: Optional[float] = knob(None, Range(0.0, nullable=True))  # anneal lr linearly to this over total_frames (SB3's linear schedule); null: constant
+    # anneal lr linearly to this over total_frames (SB3's linear schedule); null: constant
+    lr_end: Optional[float] = knob(None, Range(0.0, nullable=True))
     optimizer: Optimizer = Optimizer.adam  # or rmsprop (PyTorch's, centred: MinAtar's reference DQN)
     adam_eps: float = knob(1.0e-7, POSITIVE)
-    adam_beta1: float = knob(0.9, Range(0.0, 1.0, high_open=True))  # Adam's first-moment decay (CrossQ's paper and SB3's CrossQ: 0.5)
+    # Adam's first-moment decay (CrossQ's paper and SB3's CrossQ: 0.5)
+    adam_beta1: float = knob(0.9, Range(0.0, 1.0, high_open=True))
     rmsprop_alpha: float = knob(0.95, Range(0.0, 1.0, high_open=True))  # the squared gradient's decay
     rmsprop_eps: float = knob(0.01, POSITIVE)
     rmsprop_momentum: float = knob(0.95, Range(0.0, 1.0, high_open=True))
@@ -99,11 +118,13 @@ class AlgoConfig:
     # The critic's TD error loss: l2, smooth_l1 (Huber) or l1. Each algorithm's default is its TorchRL loss's
     # (l2 for DQN and DDPG, smooth_l1 for TD3 and the SAC family); the paper's is l2 (Eq. 3).
     loss_function: LossFunction = LossFunction.l2
-    max_grad_norm: Optional[float] = knob(None, Range(0.0, low_open=True, nullable=True))  # clip the gradient's global norm before each step (SB3's DQN: 10)
+    # clip the gradient's global norm before each step (SB3's DQN: 10)
+    max_grad_norm: Optional[float] = knob(None, Range(0.0, low_open=True, nullable=True))
     # Clamp the TD target to [low, high], the range the values lie in (ClippedTDEstimator): HER's DDPG clamps to
     # [-1 / (1 - gamma), 0] for -1/0 rewards (its clip_return). null: no clamp. Bounds apply to the clamped target.
     target_range: Optional[List[float]] = None
-    target_update_every: int = knob(1, POSITIVE_INT)  # soft target update every this many gradient updates (HER's DDPG: 40)
+    # soft target update every this many gradient updates (HER's DDPG: 40)
+    target_update_every: int = knob(1, POSITIVE_INT)
     # The actor's terms (its loss, the entropy temperature's, an action penalty) join every this many updates; the
     # critics' join every update (TD3's and CrossQ's policy delay). 1: every update. Algorithms with an actor only.
     policy_delay: int = knob(1, POSITIVE_INT)
@@ -113,7 +134,8 @@ class AlgoConfig:
     # The torso on observations: null picks nature_cnn for stacked Atari frames and mlp otherwise; minatar_cnn is
     # MinAtar's reference network (one 3x3 conv of 16 filters, then cnn_hidden units) on channel-first frames.
     network: Optional[Network] = None
-    cnn_hidden: int = knob(512, POSITIVE_INT)  # width of the convolutional torso's last hidden layer (MinAtar's reference: 128)
+    # width of the convolutional torso's last hidden layer (MinAtar's reference: 128)
+    cnn_hidden: int = knob(512, POSITIVE_INT)
 
 
 @dataclass
@@ -211,7 +233,8 @@ class CrossQConfig(SACConfig):
     """TorchRL's ``CrossQLoss``: SAC without target networks (so ``tau`` and ``target_update_every`` do nothing),
     Batch Renormalization in the critics, which see (s, a) and (s', a') in one batch."""
 
-    critics_readable: ClassVar[bool] = False  # no target networks; another forward would move the BatchRenorm statistics
+    # no target networks; another forward would move the BatchRenorm statistics
+    critics_readable: ClassVar[bool] = False
 
     name: str = "crossq"
     batch_renorm_momentum: float = knob(0.01, Range(0.0, 1.0, low_open=True))
@@ -321,8 +344,10 @@ class TrainConfig:
     run_dir: str = "${hydra:runtime.output_dir}"
 
 
-ALGORITHM_CONFIGS = {config.name: config for config in
-                     (DQNConfig, DiscreteSACConfig, DDPGConfig, TD3Config, SACConfig, REDQConfig, CrossQConfig)}
+ALGORITHM_CONFIGS = {
+    config.name: config
+    for config in (DQNConfig, DiscreteSACConfig, DDPGConfig, TD3Config, SACConfig, REDQConfig, CrossQConfig)
+}
 
 
 def algorithm_type(algo: Any) -> type[AlgoConfig]:

@@ -1,5 +1,6 @@
 """Whether an env's transitions are random: the returns actually experienced lower-bound the optimal value only
 in a deterministic env, so the return bound (lb_dr) is refused on a stochastic one."""
+
 from __future__ import annotations
 
 import importlib

@@ -1,4 +1,5 @@
 """Environment factory: gymnasium tasks through TorchRL's GymWrapper, with the transforms the trainer relies on."""
+
 from __future__ import annotations
 
 import importlib
@@ -31,8 +32,14 @@ from torchrl_lb.trainer.config import EnvConfig
 __all__ = ["env_factory", "goal_reward_fn", "is_discrete"]
 
 
-def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, episodic: bool,
-              make_kwargs: tuple = (), kind: EnvKind = EnvKind.gym) -> gym.Env:
+def _gym_make(
+    name: str,
+    max_episode_steps: int | None,
+    gym_module: str | None,
+    episodic: bool,
+    make_kwargs: tuple = (),
+    kind: EnvKind = EnvKind.gym,
+) -> gym.Env:
     """The gymnasium env, after importing the package that registers it, made episodic if asked (``kind:
     minatar``: MinAtar's, with channel-first float frames)."""
     if gym_module:
@@ -49,8 +56,13 @@ def _gym_make(name: str, max_episode_steps: int | None, gym_module: str | None, 
 
 
 def _make_one(
-    name: str, max_episode_steps: int | None, info_keys: tuple[str, ...] = (), gym_module: str | None = None,
-    episodic: bool = False, make_kwargs: tuple = (), kind: EnvKind = EnvKind.gym,
+    name: str,
+    max_episode_steps: int | None,
+    info_keys: tuple[str, ...] = (),
+    gym_module: str | None = None,
+    episodic: bool = False,
+    make_kwargs: tuple = (),
+    kind: EnvKind = EnvKind.gym,
 ) -> EnvBase:
     env = GymWrapper(_gym_make(name, max_episode_steps, gym_module, episodic, make_kwargs, kind), device="cpu")
     if info_keys:  # e.g. ("is_success",): written to the "next" entries, where evaluation reads success
@@ -74,14 +86,22 @@ def env_factory(env_cfg: EnvConfig, num_envs: int = 1, *, evaluation: bool = Fal
     """
     if env_cfg.kind == EnvKind.atari:  # evaluation scores the game: no reward clipping
         make = partial(
-            make_atari_env, env_cfg.name, frame_skip=env_cfg.frame_skip,
+            make_atari_env,
+            env_cfg.name,
+            frame_skip=env_cfg.frame_skip,
             clip_rewards=env_cfg.clip_rewards and not evaluation,
             repeat_action_probability=env_cfg.repeat_action_probability,
         )
         return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
     make = partial(
-        _make_one, env_cfg.name, env_cfg.max_episode_steps, tuple(env_cfg.info_keys), env_cfg.gym_module,
-        env_cfg.goal_env and env_cfg.episodic, _make_kwargs(env_cfg), env_cfg.kind,
+        _make_one,
+        env_cfg.name,
+        env_cfg.max_episode_steps,
+        tuple(env_cfg.info_keys),
+        env_cfg.gym_module,
+        env_cfg.goal_env and env_cfg.episodic,
+        _make_kwargs(env_cfg),
+        env_cfg.kind,
     )
     return make if num_envs == 1 else partial(SerialEnv, num_envs, make)
 

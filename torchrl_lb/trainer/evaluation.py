@@ -1,4 +1,5 @@
 """Evaluation: deterministic episodes of the learned policy, or with a fixed share of random actions."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -19,6 +19,7 @@ TorchRL's ``gSDEModule`` is not used: it redraws only when the whole batch's noi
 the noise from the observation rather than the features, and starts its learned sigma at 0.69 whatever
 ``sigma_init`` says.
 """
+
 from __future__ import annotations
 
 import torch
@@ -39,8 +40,9 @@ class GSDEHead(nn.Module):
     (SB3), ``scale = sqrt(z.detach()^2 @ std^2 + 1e-6)`` (SB3 does not learn the features through the
     noise by default), ``std`` from ``log_std`` as :meth:`std` says."""
 
-    def __init__(self, latent_dim: int, action_dim: int, log_std_init: float = -3.67, clip_mean: float = 2.0,
-                 expln: bool = False) -> None:
+    def __init__(
+        self, latent_dim: int, action_dim: int, log_std_init: float = -3.67, clip_mean: float = 2.0, expln: bool = False
+    ) -> None:
         super().__init__()
         self.mu = nn.Linear(latent_dim, action_dim)
         self.log_std = nn.Parameter(torch.full((latent_dim, action_dim), float(log_std_init)))
@@ -52,8 +54,7 @@ class GSDEHead(nn.Module):
         if not self.expln:
             return self.log_std.exp()
         above = self.log_std > 0
-        return torch.where(above, torch.log1p(self.log_std.clamp(min=0) + 1e-6) + 1.0,
-                           self.log_std.clamp(max=0).exp())
+        return torch.where(above, torch.log1p(self.log_std.clamp(min=0) + 1e-6) + 1.0, self.log_std.clamp(max=0).exp())
 
     def forward(self, latent: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         loc = self.mu(latent).clamp(-self.clip_mean, self.clip_mean)

@@ -1,5 +1,6 @@
 """The trainer's networks: an MLP on the concatenated (normalised) inputs of vector tasks, the Nature-DQN
 torso on stacked Atari frames, and MinAtar's reference network on its channel-first frames."""
+
 from __future__ import annotations
 
 import torch
@@ -23,7 +24,7 @@ class ConcatInputs(nn.Module):
         observed = inputs[: len(self.keys)]
         if norm is not None:
             observed = [norm.normalize(key, value) for key, value in zip(self.keys, observed)]
-        return self.net(torch.cat([*observed, *inputs[len(self.keys):]], -1))
+        return self.net(torch.cat([*observed, *inputs[len(self.keys) :]], -1))
 
 
 class NatureCNN(nn.Module):
@@ -32,9 +33,12 @@ class NatureCNN(nn.Module):
     def __init__(self, frames: int, size: int, outputs: int, hidden: int = 512) -> None:
         super().__init__()
         self.conv = nn.Sequential(
-            nn.Conv2d(frames, 32, 8, stride=4), nn.ReLU(),
-            nn.Conv2d(32, 64, 4, stride=2), nn.ReLU(),
-            nn.Conv2d(64, 64, 3, stride=1), nn.ReLU(),
+            nn.Conv2d(frames, 32, 8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, 4, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(64, 64, 3, stride=1),
+            nn.ReLU(),
             nn.Flatten(),
         )
         with torch.no_grad():

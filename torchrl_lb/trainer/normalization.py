@@ -4,6 +4,7 @@ The statistics are plain tensors, not parameters or buffers, on purpose: TorchRL
 with swapped-in parameters (and keep target copies of parameters and buffers), and every copy must see the
 same, current statistics. They are saved explicitly (:meth:`RunningNorm.state_dict`).
 """
+
 from __future__ import annotations
 
 import torch
@@ -48,8 +49,13 @@ class RunningNorm(nn.Module):
         return ((value - self.mean[key]) / self.std[key]).clamp(-self.clip, self.clip)
 
     def state_dict(self, *args, **kwargs) -> dict:
-        return {"count": self.count.clone(), **{name: {key: value.clone() for key, value in getattr(self, name).items()}
-                                                for name in ("total", "total_sq", "mean", "std")}}
+        return {
+            "count": self.count.clone(),
+            **{
+                name: {key: value.clone() for key, value in getattr(self, name).items()}
+                for name in ("total", "total_sq", "mean", "std")
+            },
+        }
 
     @torch.no_grad()
     def load_state_dict(self, state: dict, *args, **kwargs) -> None:

@@ -1,5 +1,6 @@
 """Progress of a run: tqdm's bar, or, when several runs share the terminal (a Hydra sweep whose launcher runs jobs
 in parallel), one plain line per tenth of the run, which cannot interleave with another job's output."""
+
 from __future__ import annotations
 
 from tqdm import tqdm
@@ -44,8 +45,10 @@ class ProgressLines:
 
     def _print(self) -> None:
         extra = " ".join(f"{key}={value}" for key, value in self.postfix.items())
-        print(f"{self.desc}: {self.count / max(self.total, 1):.0%} ({self.count}/{self.total} frames) {extra}".rstrip(),
-              flush=True)
+        print(
+            f"{self.desc}: {self.count / max(self.total, 1):.0%} ({self.count}/{self.total} frames) {extra}".rstrip(),
+            flush=True,
+        )
 
     def close(self) -> None:
         if self._printed < self.lines:

@@ -1,6 +1,7 @@
 """The range of each numeric knob, declared with its field (:func:`knob`) and checked by
 :func:`torchrl_lb.trainer.validation.check_config` before anything is built: the schema is the one list of
 knobs and their ranges, so a renamed field keeps its check."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -30,13 +31,21 @@ class Range:
             return None if self.nullable else "must be set"
         if isinstance(value, bool) or not isinstance(value, Integral if self.integer else Real):
             return f"must be {'an integer' if self.integer else 'a number'}"
-        if math.isnan(value) or value < self.low or value > self.high or (self.low_open and value == self.low) \
-                or (self.high_open and value == self.high):
+        if (
+            math.isnan(value)
+            or value < self.low
+            or value > self.high
+            or (self.low_open and value == self.low)
+            or (self.high_open and value == self.high)
+        ):
             return f"must be in {self}"
         return None
 
     def __str__(self) -> str:
-        low, high = ("(" if self.low_open else "[") + f"{self.low:g}", f"{self.high:g}" + (")" if self.high_open else "]")
+        low, high = (
+            ("(" if self.low_open else "[") + f"{self.low:g}",
+            f"{self.high:g}" + (")" if self.high_open else "]"),
+        )
         return f"{low}, {high}" + (" or null" if self.nullable else "")
 
 

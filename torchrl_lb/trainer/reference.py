@@ -5,6 +5,7 @@ type, default and the comment written beside it, so the documentation cannot dri
 
 The documentation site's build (``docs/site_hooks/hooks.py``) writes it into ``config-reference.md``.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -75,8 +76,16 @@ def _default(field: dataclasses.Field) -> str:
 def _table(cls: type, title: str, skip: set[str] = frozenset()) -> str:
     """``cls``'s fields but those in ``skip``, their comments taken from ``cls`` and the dataclasses it extends."""
     doc = inspect.getdoc(cls) or ""
-    lines = [f"## {title}", "", f"`{cls.__module__}.{cls.__qualname__}`", "", doc.replace("``", "`"), "",
-             "| key | type | default | range | what |", "|---|---|---|---|---|"]
+    lines = [
+        f"## {title}",
+        "",
+        f"`{cls.__module__}.{cls.__qualname__}`",
+        "",
+        doc.replace("``", "`"),
+        "",
+        "| key | type | default | range | what |",
+        "|---|---|---|---|---|",
+    ]
     comments: dict[str, str] = {}
     for base in reversed(cls.__mro__):
         if dataclasses.is_dataclass(base) and base.__module__.startswith("torchrl_lb"):
@@ -87,8 +96,10 @@ def _table(cls: type, title: str, skip: set[str] = frozenset()) -> str:
             continue
         text = comments.get(field.name, "").replace("|", "\\|")
         allowed = declared_range(cls, field.name)
-        lines.append(f"| `{field.name}` | `{_type_name(hints.get(field.name, field.type))}` | {_default(field)} | "
-                     f"{'' if allowed is None else f'`{allowed}`'} | {text} |")
+        lines.append(
+            f"| `{field.name}` | `{_type_name(hints.get(field.name, field.type))}` | {_default(field)} | "
+            f"{'' if allowed is None else f'`{allowed}`'} | {text} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -102,14 +113,23 @@ def config_reference() -> str:
     sections.append(_table(schema.AlgoConfig, "algo: what every algorithm has"))
     base_fields = {field.name for field in dataclasses.fields(schema.AlgoConfig)}
     for name, cls in schema.ALGORITHM_CONFIGS.items():  # each algorithm's own keys (and its defaults of the rest)
-        changed = {field.name for field in dataclasses.fields(cls) if field.name in base_fields
-                   and _default(field) == _default(schema.AlgoConfig.__dataclass_fields__[field.name])}
+        changed = {
+            field.name
+            for field in dataclasses.fields(cls)
+            if field.name in base_fields
+            and _default(field) == _default(schema.AlgoConfig.__dataclass_fields__[field.name])
+        }
         sections.append(_table(cls, f"algo={name}", skip=changed))
     for name, cls in METHODS.items():
         sections.append(_table(cls, f"method={name}"))
-    for cls, title in ((schema.CollectorConfig, "collector"), (schema.LoggerConfig, "logger"),
-                       (schema.BufferConfig, "buffer"), (schema.CheckpointConfig, "checkpoint"),
-                       (schema.EvalConfig, "eval"), (schema.CompileConfig, "compile")):
+    for cls, title in (
+        (schema.CollectorConfig, "collector"),
+        (schema.LoggerConfig, "logger"),
+        (schema.BufferConfig, "buffer"),
+        (schema.CheckpointConfig, "checkpoint"),
+        (schema.EvalConfig, "eval"),
+        (schema.CompileConfig, "compile"),
+    ):
         sections.append(_table(cls, title))
     return "\n".join(sections)
 

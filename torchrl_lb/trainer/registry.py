@@ -1,5 +1,6 @@
 """The trainer's schema in Hydra's ConfigStore: the config dataclasses (:mod:`torchrl_lb.trainer.config`) and the
 methods' (:mod:`torchrl_lb.trainer.methods`), kept apart so that the schema imports no method."""
+
 from __future__ import annotations
 
 from hydra.core.config_store import ConfigStore
@@ -30,8 +31,9 @@ def register_configs() -> None:
 
 def _logger_defaults(kind: LoggerKind) -> LoggerConfig:
     if kind == "wandb":
-        return LoggerConfig(kind=kind, experiment="torchrl-lb",
-                            kwargs={"wandb_kwargs": {"project": "torchrl-lb", "offline": True}})
+        return LoggerConfig(
+            kind=kind, experiment="torchrl-lb", kwargs={"wandb_kwargs": {"project": "torchrl-lb", "offline": True}}
+        )
     if kind == "mlflow":
         return LoggerConfig(kind=kind, experiment="torchrl-lb")
     return LoggerConfig(kind=kind)

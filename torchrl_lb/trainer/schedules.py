@@ -1,5 +1,6 @@
 """The learning rate as a function of the frames collected so far: SB3's linear schedule (``lin_<lr>`` in the RL
 Zoo). Set from the frame count alone, so a resumed run needs no scheduler state to follow it exactly."""
+
 from __future__ import annotations
 
 import torch

@@ -1,4 +1,5 @@
 """One gradient step of the trainer, eager or under ``torch.compile``."""
+
 from __future__ import annotations
 
 import os
@@ -20,8 +21,9 @@ COMPILE_MODES = (None, "default", "reduce-overhead", "max-autotune", "max-autotu
 GradientStep = Callable[[TensorDictBase, bool], TensorDictBase]
 
 
-def gradient_step(algo: Algorithm, optimizer: torch.optim.Optimizer, extra_losses: dict[str, Callable],
-                  max_grad_norm: float | None) -> GradientStep:
+def gradient_step(
+    algo: Algorithm, optimizer: torch.optim.Optimizer, extra_losses: dict[str, Callable], max_grad_norm: float | None
+) -> GradientStep:
     """``step(batch, actor_step)``: the loss and the ``extra_losses`` terms on ``batch``, the backward pass (the
     actor's terms only when ``actor_step``), gradient clipping and the optimiser step; returns the loss terms.
     Target updates, counters and metrics stay outside, in the training loop."""
@@ -54,8 +56,11 @@ def maybe_compile(step: GradientStep, cfg: CompileConfig) -> GradientStep:
     if cfg.mode not in COMPILE_MODES:
         raise ValueError(f"compile.mode must be one of {COMPILE_MODES}, got {cfg.mode!r}.")
     if not any(shutil.which(name) for name in (os.environ.get("CXX", "g++"), "g++", "c++", "clang++")):
-        warnings.warn("compile.enabled=true, but no C++ compiler (g++, c++, clang++, or $CXX) is on the PATH, "
-                      "which torch.compile's CPU backend needs: training eagerly.", stacklevel=2)
+        warnings.warn(
+            "compile.enabled=true, but no C++ compiler (g++, c++, clang++, or $CXX) is on the PATH, "
+            "which torch.compile's CPU backend needs: training eagerly.",
+            stacklevel=2,
+        )
         return step
     if cfg.cache_dir is not None:
         os.environ["TORCHINDUCTOR_CACHE_DIR"] = str(cfg.cache_dir)

@@ -5,6 +5,7 @@ directories.
 A run that would train with NaN losses, log NaN, never update, or fail at its first checkpoint after an hour of
 training is refused here instead, with the knob named.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -37,9 +38,11 @@ def check_keys(cfg: DictConfig) -> None:
     the structured config unchecked, and nothing would read it."""
     unknown = unknown_keys(cfg)
     if unknown:
-        raise ValueError(f"Unknown config key{'s' if len(unknown) > 1 else ''}: {'; '.join(unknown)}. Every key is "
-                         "declared in torchrl_lb/trainer/config.py and torchrl_lb/trainer/methods/ (`--cfg job` "
-                         "prints them); only env.make_kwargs, collector.ray_init and logger.kwargs take new keys.")
+        raise ValueError(
+            f"Unknown config key{'s' if len(unknown) > 1 else ''}: {'; '.join(unknown)}. Every key is "
+            "declared in torchrl_lb/trainer/config.py and torchrl_lb/trainer/methods/ (`--cfg job` "
+            "prints them); only env.make_kwargs, collector.ray_init and logger.kwargs take new keys."
+        )
 
 
 def unknown_keys(cfg: DictConfig) -> list[str]:
@@ -108,7 +111,8 @@ def _knob_ranges(cfg: DictConfig, schema: type, prefix: str) -> dict[str, Range]
             continue
         if schema is TrainConfig and field.name in ("algo", "method"):  # the group entry's dataclass, by its name
             sub = (ALGORITHM_CONFIGS if field.name == "algo" else METHODS).get(
-                OmegaConf.select(cfg, f"{field.name}.name", default=None))
+                OmegaConf.select(cfg, f"{field.name}.name", default=None)
+            )
         else:
             sub = _dataclass_of(hints[field.name])
         if sub is not None:
@@ -137,32 +141,46 @@ def _check_combinations(cfg: DictConfig) -> None:
     algo = cfg.algo
     capable = algorithm_type(algo)
     if "sub_sample_len" in algo and algo.sub_sample_len >= algo.num_qvalue_nets:
-        raise ValueError(f"algo.sub_sample_len ({algo.sub_sample_len}) must be below algo.num_qvalue_nets "
-                         f"({algo.num_qvalue_nets}): REDQ's target is the min over a random subset of its critics.")
+        raise ValueError(
+            f"algo.sub_sample_len ({algo.sub_sample_len}) must be below algo.num_qvalue_nets "
+            f"({algo.num_qvalue_nets}): REDQ's target is the min over a random subset of its critics."
+        )
     if not capable.has_actor and algo.policy_delay != 1:
-        raise ValueError(f"algo.policy_delay ({algo.policy_delay}) delays an actor's updates; algo={algo.name} has no "
-                         "actor.")
+        raise ValueError(
+            f"algo.policy_delay ({algo.policy_delay}) delays an actor's updates; algo={algo.name} has no actor."
+        )
     exploration = OmegaConf.select(cfg, "algo.exploration", default=None)
     if exploration == Exploration.gsde and cfg.method.name == "retrace":
-        raise ValueError("method=retrace needs the behaviour policy's log-probability of each stored action; gSDE's "
-                         "actions are correlated over time, so a per-step density is not theirs: use "
-                         "algo.exploration=independent.")
+        raise ValueError(
+            "method=retrace needs the behaviour policy's log-probability of each stored action; gSDE's "
+            "actions are correlated over time, so a per-step density is not theirs: use "
+            "algo.exploration=independent."
+        )
     if cfg.total_frames < algo.frames_per_batch:
-        raise ValueError(f"total_frames ({cfg.total_frames}) is less than one batch (algo.frames_per_batch="
-                         f"{algo.frames_per_batch}): nothing would be collected.")
+        raise ValueError(
+            f"total_frames ({cfg.total_frames}) is less than one batch (algo.frames_per_batch="
+            f"{algo.frames_per_batch}): nothing would be collected."
+        )
     if cfg.total_frames <= algo.init_random_frames:
-        raise ValueError(f"total_frames ({cfg.total_frames}) must exceed algo.init_random_frames "
-                         f"({algo.init_random_frames}): no update would ever run.")
+        raise ValueError(
+            f"total_frames ({cfg.total_frames}) must exceed algo.init_random_frames "
+            f"({algo.init_random_frames}): no update would ever run."
+        )
     target_range = OmegaConf.select(cfg, "algo.target_range", default=None)
     if target_range is not None:
         low_high = list(target_range)
-        if (len(low_high) != 2 or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
-                                      for v in low_high) or not low_high[0] < low_high[1]):
-            raise ValueError(f"algo.target_range must be [low, high], two finite numbers with low < high, or null; "
-                             f"got {low_high!r}.")
+        if (
+            len(low_high) != 2
+            or any(isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in low_high)
+            or not low_high[0] < low_high[1]
+        ):
+            raise ValueError(
+                f"algo.target_range must be [low, high], two finite numbers with low < high, or null; got {low_high!r}."
+            )
     if algo.network in (Network.nature_cnn, Network.minatar_cnn) and not capable.discrete_actions:
-        raise ValueError(f"algo.network={algo.network} is built for discrete actions: algo=dqn or discrete_sac, not "
-                         f"{algo.name}.")
+        raise ValueError(
+            f"algo.network={algo.network} is built for discrete actions: algo=dqn or discrete_sac, not {algo.name}."
+        )
 
 
 def check_outputs(cfg: DictConfig, run_dir: Path) -> None:

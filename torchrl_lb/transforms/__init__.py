@@ -1,4 +1,5 @@
 """Replay-buffer transforms: lower bounds made at write time, and the storage layout they need."""
+
 from torchrl_lb.transforms.multi_step import (
     N_STEP_TERMINATED_KEY,
     ResettableMultiStep,
@@ -8,5 +9,11 @@ from torchrl_lb.transforms.multi_step import (
 )
 from torchrl_lb.transforms.return_to_go import DiscountedReturnToGo
 
-__all__ = ["DiscountedReturnToGo", "FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY",
-           "ResettableMultiStep", "multi_step_transforms"]
+__all__ = [
+    "DiscountedReturnToGo",
+    "FlattenBatch",
+    "KeepNextTermination",
+    "N_STEP_TERMINATED_KEY",
+    "ResettableMultiStep",
+    "multi_step_transforms",
+]

@@ -10,6 +10,7 @@ Stored rows whose episode goes on are described by ``keys`` (int64 ``[n, 4]``: g
 address, slot generation; a group is one trajectory or env, the sequence number orders the rows of all
 writes) and ``rewards`` (float64 ``[n]``), sorted by group, each group in time order.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -18,9 +19,24 @@ import numpy as np
 from numba import njit
 
 __all__ = [
-    "GROUP", "SEQUENCE", "ADDRESS", "GENERATION", "NUM_KEYS", "RUNNING", "TRUNCATED", "TERMINATED",
-    "BATCH_OK", "BATCH_NON_FINITE_REWARD", "BATCH_FLOOR_ABOVE_TERMINATION", "BATCH_REWARD_BELOW_FLOOR",
-    "narrow_down", "place_new_rows", "resolve_batch", "ResolvedBatch", "truncated_returns", "write_live",
+    "GROUP",
+    "SEQUENCE",
+    "ADDRESS",
+    "GENERATION",
+    "NUM_KEYS",
+    "RUNNING",
+    "TRUNCATED",
+    "TERMINATED",
+    "BATCH_OK",
+    "BATCH_NON_FINITE_REWARD",
+    "BATCH_FLOOR_ABOVE_TERMINATION",
+    "BATCH_REWARD_BELOW_FLOOR",
+    "narrow_down",
+    "place_new_rows",
+    "resolve_batch",
+    "ResolvedBatch",
+    "truncated_returns",
+    "write_live",
 ]
 
 #: Columns of a row's keys.
@@ -31,13 +47,13 @@ RUNNING, TRUNCATED, TERMINATED = 0, 1, 2
 
 #: Unit roundoff of float64, and a margin for results near the bottom of its range (where the error-free
 #: transformations below stop being exact).
-_U = 2.0 ** -53
-_TINY = 2.0 ** -1000
+_U = 2.0**-53
+_TINY = 2.0**-1000
 _SPLIT = 134217729.0  # 2 ** 27 + 1, Veltkamp's splitter
 #: Below this magnitude a product may lose bits to underflow, where Dekker's error term is no longer exact; its
 #: error is then at most ``_UNDERFLOW_ERROR`` (half a subnormal step, plus the relative error of the last bits).
-_SAFE_PRODUCT = 2.0 ** -960
-_UNDERFLOW_ERROR = 2.0 ** -1010
+_SAFE_PRODUCT = 2.0**-960
+_UNDERFLOW_ERROR = 2.0**-1010
 _SMALLEST = 5e-324  # the smallest positive float64
 
 
@@ -140,8 +156,9 @@ def narrow_down(values: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def place_new_rows(pending_keys: np.ndarray, first: int, slots: np.ndarray, generations: np.ndarray,
-                   row_size: int) -> None:
+def place_new_rows(
+    pending_keys: np.ndarray, first: int, slots: np.ndarray, generations: np.ndarray, row_size: int
+) -> None:
     """Fills the address and slot generation of the pending rows written by the latest batch (sequence numbers
     from ``first``; item ``i`` of that batch landed in ``slots[i]``, whose generation is ``generations[i]``)."""
     for k in range(pending_keys.shape[0]):
@@ -153,15 +170,20 @@ def place_new_rows(pending_keys: np.ndarray, first: int, slots: np.ndarray, gene
 
 
 @njit(cache=True, nogil=True)
-def write_live(column: np.ndarray, sequence: np.ndarray, keys: np.ndarray, values: np.ndarray,
-               generations: np.ndarray) -> None:
+def write_live(
+    column: np.ndarray, sequence: np.ndarray, keys: np.ndarray, values: np.ndarray, generations: np.ndarray
+) -> None:
     """Writes ``values[k]`` at flat address ``keys[k, ADDRESS]`` of ``column`` where the row's slot still has
     the generation it was stored with (``generations[k]``, read just now) and still holds the row the writer
     stored there (its sequence number, ``sequence[address]``: a row written around the writer, by
     ``rb[i] = ...``, carries -1)."""
     for k in range(keys.shape[0]):
         address = keys[k, ADDRESS]
-        if keys[k, GENERATION] >= 0 and generations[k] == keys[k, GENERATION] and sequence[address] == keys[k, SEQUENCE]:
+        if (
+            keys[k, GENERATION] >= 0
+            and generations[k] == keys[k, GENERATION]
+            and sequence[address] == keys[k, SEQUENCE]
+        ):
             column[address] = values[k]
 
 
@@ -182,13 +204,40 @@ class ResolvedBatch(NamedTuple):
     num_unbounded: int  # how many rows were closed without a bound
 
 
-def resolve_batch(pending_keys: np.ndarray, pending_rewards: np.ndarray, group: np.ndarray, order: np.ndarray,
-                  first: int, reward: np.ndarray, done: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
-                  starts: np.ndarray, gamma: float, truncation_value: float, reward_floor: float) -> ResolvedBatch:
+def resolve_batch(
+    pending_keys: np.ndarray,
+    pending_rewards: np.ndarray,
+    group: np.ndarray,
+    order: np.ndarray,
+    first: int,
+    reward: np.ndarray,
+    done: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    starts: np.ndarray,
+    gamma: float,
+    truncation_value: float,
+    reward_floor: float,
+) -> ResolvedBatch:
     """Bounds for every episode that ends in a new batch (:func:`_resolve_batch`, compiled), as a
     :class:`ResolvedBatch`."""
-    return ResolvedBatch(*_resolve_batch(pending_keys, pending_rewards, group, order, first, reward, done, terminated,
-                                         truncated, starts, gamma, truncation_value, reward_floor))
+    return ResolvedBatch(
+        *_resolve_batch(
+            pending_keys,
+            pending_rewards,
+            group,
+            order,
+            first,
+            reward,
+            done,
+            terminated,
+            truncated,
+            starts,
+            gamma,
+            truncation_value,
+            reward_floor,
+        )
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -296,8 +345,9 @@ def _resolve_batch(
             ret = truncation_value if has_tail else 0.0
             correction, spread, loose, steps = 0.0, 0.0, 0.0, 0
         src = source[k]
-        ret, correction, spread, loose = _discount_step(pending_rewards[src] if src >= 0 else rewards[-src - 1],
-                                                        gamma, ret, correction, spread, loose)
+        ret, correction, spread, loose = _discount_step(
+            pending_rewards[src] if src >= 0 else rewards[-src - 1], gamma, ret, correction, spread, loose
+        )
         steps += 1
         running[k] = not closed
         if not closed:
@@ -332,5 +382,13 @@ def _resolve_batch(
                 still_keys[n, ADDRESS] = still_keys[n, GENERATION] = -1
                 still_rewards[n] = rewards[m]
             n += 1
-    return (BATCH_OK, any_terminated, new_bound, ended_keys, ended_bound[:num_ended], still_keys, still_rewards,
-            num_unbounded)
+    return (
+        BATCH_OK,
+        any_terminated,
+        new_bound,
+        ended_keys,
+        ended_bound[:num_ended],
+        still_keys,
+        still_rewards,
+        num_unbounded,
+    )

@@ -4,6 +4,7 @@ A collector writes both ``pixels`` and ``("next", "pixels")`` (4 x 84 x 84 uint8
 ``CatFrames`` builds the next stack as ``cat(stack[1:], new_frame)``, storing the new frame alone is enough:
 28,224 + 7,056 bytes per transition instead of 56,448.
 """
+
 from __future__ import annotations
 
 import torch
@@ -23,8 +24,9 @@ class StoreNextFrameOnly(Transform):
         frame_key: where the newest next frame is stored. Defaults to ``("next", "pixels_newest")``.
     """
 
-    def __init__(self, pixels_key: NestedKey = "pixels", dim: int = -3,
-                 frame_key: NestedKey = ("next", "pixels_newest")) -> None:
+    def __init__(
+        self, pixels_key: NestedKey = "pixels", dim: int = -3, frame_key: NestedKey = ("next", "pixels_newest")
+    ) -> None:
         if dim >= 0:
             raise ValueError(f"dim must be negative (counted from the end), got {dim}.")
         super().__init__(in_keys=[], out_keys=[])
@@ -35,8 +37,9 @@ class StoreNextFrameOnly(Transform):
 
     def _inv_call(self, tensordict: TensorDictBase) -> TensorDictBase:
         stack, nxt = tensordict.get(self.pixels_key), tensordict.get(self.next_key)
-        if not torch.equal(stack.narrow(self.dim, 1, stack.shape[self.dim] - 1),
-                           nxt.narrow(self.dim, 0, nxt.shape[self.dim] - 1)):
+        if not torch.equal(
+            stack.narrow(self.dim, 1, stack.shape[self.dim] - 1), nxt.narrow(self.dim, 0, nxt.shape[self.dim] - 1)
+        ):
             raise ValueError(
                 f"{self.next_key!r} is not {self.pixels_key!r} shifted by one frame along dim {self.dim}: "
                 "storing the newest frame only would lose data (is the stack built by CatFrames?)."
@@ -50,8 +53,9 @@ class StoreNextFrameOnly(Transform):
             return tensordict
         stack = tensordict.get(self.pixels_key)
         newest = tensordict.get(self.frame_key)
-        tensordict.set(self.next_key, torch.cat([stack.narrow(self.dim, 1, stack.shape[self.dim] - 1), newest],
-                                                self.dim))
+        tensordict.set(
+            self.next_key, torch.cat([stack.narrow(self.dim, 1, stack.shape[self.dim] - 1), newest], self.dim)
+        )
         return tensordict.exclude(self.frame_key)
 
     forward = _call

@@ -22,6 +22,7 @@ batch through as nothing (``None``: the buffer stores nothing), and each records
 (:attr:`rows_lost`): its rows never reach the storage, and a :class:`~torchrl_lb.DiscountedReturnToGo` of the same
 buffer then closes its unfinished episodes rather than stitching them across the gap.
 """
+
 from __future__ import annotations
 
 import weakref
@@ -34,8 +35,13 @@ from torchrl.envs.transforms import Compose, Transform
 
 from torchrl_lb._keys import FLAT_ENV_KEY
 
-__all__ = ["FlattenBatch", "KeepNextTermination", "N_STEP_TERMINATED_KEY", "ResettableMultiStep",
-           "multi_step_transforms"]
+__all__ = [
+    "FlattenBatch",
+    "KeepNextTermination",
+    "N_STEP_TERMINATED_KEY",
+    "ResettableMultiStep",
+    "multi_step_transforms",
+]
 
 #: Under ``"next"``: whether the (n-step) next observation of a row is terminal.
 N_STEP_TERMINATED_KEY = "n_step_terminated"
@@ -180,5 +186,8 @@ def multi_step_transforms(n_steps: int, gamma: float, terminated_key: NestedKey 
     done_keys = list(DEFAULT_DONE_KEYS)
     if unravel_key(terminated_key) not in done_keys:
         done_keys.append(unravel_key(terminated_key))
-    return [FlattenBatch(), ResettableMultiStep(n_steps, gamma, done_keys=done_keys),
-            KeepNextTermination(terminated_key)]
+    return [
+        FlattenBatch(),
+        ResettableMultiStep(n_steps, gamma, done_keys=done_keys),
+        KeepNextTermination(terminated_key),
+    ]

@@ -17,6 +17,7 @@ The transform is the user-facing half: ``DiscountedReturnToGo(gamma).attach(rb)`
 transforms and installs a :class:`~torchrl_lb.data.ReturnToGoWriter`, the half that learns from TorchRL's
 round-robin writer where each row lands and back-fills the bounds there (keyed by slot and slot generation).
 """
+
 from __future__ import annotations
 
 import itertools
@@ -208,13 +209,20 @@ class DiscountedReturnToGo(Transform):
     def made_with(self) -> dict[str, Any]:
         """What the bounds are made with: saved with the buffer's state, compared on load and by
         :func:`~torchrl_lb.lower_bound`."""
+
         def name(key):
             return None if key is None else list(key) if isinstance(key, tuple) else [key]
+
         return {
-            "gamma": self.gamma, "reward_floor": self.reward_floor, "reward_key": name(self.reward_key),
-            "done_key": name(self.done_key), "terminated_key": name(self.terminated_key),
-            "truncated_key": name(self.truncated_key), "traj_key": name(self.traj_key),
-            "init_key": name(self.init_key), "bound_key": name(self.bound_key),
+            "gamma": self.gamma,
+            "reward_floor": self.reward_floor,
+            "reward_key": name(self.reward_key),
+            "done_key": name(self.done_key),
+            "terminated_key": name(self.terminated_key),
+            "truncated_key": name(self.truncated_key),
+            "traj_key": name(self.traj_key),
+            "init_key": name(self.init_key),
+            "bound_key": name(self.bound_key),
         }
 
     # ------------------------------------------------------------- attaching
@@ -246,8 +254,9 @@ class DiscountedReturnToGo(Transform):
             raise TypeError(f"DiscountedReturnToGo needs dim_extend=0, got {rb.dim_extend}.")
         if not any(t is self for t in _inverse_order(rb.transform)):
             rb.append_transform(self)
-        new_writer = (TensorDictReturnToGoWriter if isinstance(writer, TensorDictRoundRobinWriter)
-                      else ReturnToGoWriter)(self)
+        new_writer = (
+            TensorDictReturnToGoWriter if isinstance(writer, TensorDictRoundRobinWriter) else ReturnToGoWriter
+        )(self)
         new_writer.load_state_dict(writer.state_dict())  # the same cursor and write count
         rb.set_writer(new_writer)
         new_writer.forget_stored_bounds()  # rows stored before keep no bound, whatever they carried
@@ -337,12 +346,15 @@ class DiscountedReturnToGo(Transform):
         reward = tensordict.get(self.reward_key, None)
         layout = self._writer.layout
         if reward is not None or layout is not None:
-            dtype = layout[2] if layout is not None else (
-                torch.float64 if reward.dtype == torch.float64 else torch.float32)
+            dtype = (
+                layout[2] if layout is not None else (torch.float64 if reward.dtype == torch.float64 else torch.float32)
+            )
             shape = reward.shape if reward is not None else (*tensordict.batch_size, *layout[1])
             tensordict.set(self.bound_key, torch.full(shape, -math.inf, dtype=dtype, device=tensordict.device))
-        tensordict.set(WRITE_SEQUENCE_KEY, torch.full(tensordict.batch_size, _token_stamp(token), dtype=torch.long,
-                                                      device=tensordict.device))
+        tensordict.set(
+            WRITE_SEQUENCE_KEY,
+            torch.full(tensordict.batch_size, _token_stamp(token), dtype=torch.long, device=tensordict.device),
+        )
         return tensordict
 
     # ------------------------------------------------------------- pipeline
@@ -457,4 +469,3 @@ def _inverse_order(transform: Transform) -> list[Transform]:
     if isinstance(transform, Compose):
         return [t for child in reversed(list(transform.transforms)) for t in _inverse_order(child)]
     return [transform]
-

@@ -2,6 +2,7 @@
 
 ``gymnasium.make("PioneerPush-v0", backend="pybullet")`` picks the physics (``"mujoco"`` by default).
 """
+
 import gymnasium as gym
 
 from torchrl_lb.envs.pioneer.spec import SPEC, PioneerSpec

@@ -1,5 +1,6 @@
 """Hand-written controllers for Push and PushReach: they show the tasks are solvable with this physics, and
 serve as a sanity check of the environments (not as learners)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -54,13 +55,23 @@ def _push(car: np.ndarray, yaw: float, yaw_rate: float, cube: np.ndarray, goal: 
 
 def push_action(observation: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
     """Push: line up behind the cube on the goal's line, then push it through the goal."""
-    car, yaw, yaw_rate, cube = observation[:2], np.arctan2(observation[3], observation[2]), observation[6], observation[7:9]
+    car, yaw, yaw_rate, cube = (
+        observation[:2],
+        np.arctan2(observation[3], observation[2]),
+        observation[6],
+        observation[7:9],
+    )
     return _push(car, yaw, yaw_rate, cube, desired_goal)
 
 
 def push_reach_action(observation: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
     """PushReach: push the cube onto its goal, then drive the car to its own goal around the cube."""
-    car, yaw, yaw_rate, cube = observation[:2], np.arctan2(observation[3], observation[2]), observation[6], observation[7:9]
+    car, yaw, yaw_rate, cube = (
+        observation[:2],
+        np.arctan2(observation[3], observation[2]),
+        observation[6],
+        observation[7:9],
+    )
     car_goal, cube_goal = desired_goal[:2], desired_goal[2:]
     if np.linalg.norm(cube - cube_goal) > 0.2:
         return _push(car, yaw, yaw_rate, cube, cube_goal)

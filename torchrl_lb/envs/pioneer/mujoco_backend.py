@@ -1,5 +1,6 @@
 """MuJoCo physics for the Pioneer task: the car (chassis, two velocity-controlled wheels, a caster), the cube
 and the walled arena, built from :class:`PioneerSpec` as an MJCF model."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -16,10 +17,14 @@ def _model_xml(spec: PioneerSpec) -> str:
     half, t, h = spec.arena_size / 2, spec.wall_thickness / 2, spec.wall_height / 2
     walls = "".join(
         f'<geom name="wall{i}" type="box" pos="{x} {y} {h}" size="{sx} {sy} {h}" rgba=".6 .6 .6 1"/>'
-        for i, (x, y, sx, sy) in enumerate([
-            (half + t, 0, t, half + 2 * t), (-half - t, 0, t, half + 2 * t),
-            (0, half + t, half + 2 * t, t), (0, -half - t, half + 2 * t, t),
-        ])
+        for i, (x, y, sx, sy) in enumerate(
+            [
+                (half + t, 0, t, half + 2 * t),
+                (-half - t, 0, t, half + 2 * t),
+                (0, half + t, half + 2 * t, t),
+                (0, -half - t, half + 2 * t, t),
+            ]
+        )
     )
     c = spec.cube_size / 2
     return f"""
@@ -81,10 +86,10 @@ class MujocoBackend:
         mujoco = self._mujoco
         mujoco.mj_resetData(self.model, self.data)
         q = self.data.qpos
-        q[self._car_q:self._car_q + 3] = [car_xy[0], car_xy[1], self.spec.wheel_height]
-        q[self._car_q + 3:self._car_q + 7] = [np.cos(car_yaw / 2), 0, 0, np.sin(car_yaw / 2)]
-        q[self._cube_q:self._cube_q + 3] = [cube_xy[0], cube_xy[1], self.spec.cube_size / 2]
-        q[self._cube_q + 3:self._cube_q + 7] = [np.cos(cube_yaw / 2), 0, 0, np.sin(cube_yaw / 2)]
+        q[self._car_q : self._car_q + 3] = [car_xy[0], car_xy[1], self.spec.wheel_height]
+        q[self._car_q + 3 : self._car_q + 7] = [np.cos(car_yaw / 2), 0, 0, np.sin(car_yaw / 2)]
+        q[self._cube_q : self._cube_q + 3] = [cube_xy[0], cube_xy[1], self.spec.cube_size / 2]
+        q[self._cube_q + 3 : self._cube_q + 7] = [np.cos(cube_yaw / 2), 0, 0, np.sin(cube_yaw / 2)]
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, wheel_speeds: np.ndarray) -> None:
@@ -95,15 +100,16 @@ class MujocoBackend:
     def car_state(self) -> np.ndarray:
         """``[x, y, yaw, vx, vy, yaw rate]`` of the chassis."""
         q, v = self.data.qpos, self.data.qvel
-        w, _, _, z = q[self._car_q + 3:self._car_q + 7]
+        w, _, _, z = q[self._car_q + 3 : self._car_q + 7]
         yaw = (2 * np.arctan2(z, w) + np.pi) % (2 * np.pi) - np.pi
-        return np.array([q[self._car_q], q[self._car_q + 1], yaw, v[self._car_v], v[self._car_v + 1],
-                         v[self._car_v + 5]])
+        return np.array(
+            [q[self._car_q], q[self._car_q + 1], yaw, v[self._car_v], v[self._car_v + 1], v[self._car_v + 5]]
+        )
 
     def cube_state(self) -> np.ndarray:
         """``[x, y, yaw]`` of the cube."""
         q = self.data.qpos
-        w, x, y, z = q[self._cube_q + 3:self._cube_q + 7]
+        w, x, y, z = q[self._cube_q + 3 : self._cube_q + 7]
         yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         return np.array([q[self._cube_q], q[self._cube_q + 1], yaw])
 

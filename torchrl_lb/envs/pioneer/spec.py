@@ -1,5 +1,6 @@
 """The Pioneer 2dx task as specified (paper Section 5.1.3; the authors' SocialBot Gazebo task), shared by both
 physics backends: dimensions and masses in SI units, the arena, control and timing."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -5,6 +5,7 @@ car to a second goal; success when the L2 norm of (achieved - desired) over the 
 ``[car xy, cube xy]`` is below 0.5. Reward -1 per step, 0 with termination on success; the time limit (100 /
 200 steps, set at registration) truncates.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -48,8 +49,9 @@ class PioneerEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, reach: bool = False, backend: str = "mujoco", render_mode: str | None = None,
-                 spec: PioneerSpec = SPEC) -> None:
+    def __init__(
+        self, reach: bool = False, backend: str = "mujoco", render_mode: str | None = None, spec: PioneerSpec = SPEC
+    ) -> None:
         self.reach = reach
         self.pioneer = spec
         self.backend_name = backend
@@ -79,8 +81,7 @@ class PioneerEnv(gym.Env):
         x, y, yaw, vx, vy, wz = self.backend.car_state()
         cx, cy, cyaw = self.backend.cube_state()
         wheel = self.backend.wheel_speeds().mean() / self.pioneer.max_wheel_speed
-        observation = np.array([x, y, np.cos(yaw), np.sin(yaw), vx, vy, wz, cx, cy, np.cos(cyaw), np.sin(cyaw),
-                                wheel])
+        observation = np.array([x, y, np.cos(yaw), np.sin(yaw), vx, vy, wz, cx, cy, np.cos(cyaw), np.sin(cyaw), wheel])
         return {"observation": observation, "achieved_goal": self._achieved(), "desired_goal": self.goal.copy()}
 
     # ------------------------------------------------------------------ placement

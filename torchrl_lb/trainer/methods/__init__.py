@@ -5,6 +5,7 @@ The paper's methods bound the target (``lb_dr``, ``lb_gd``, ``lb_dr_gd``, next t
 ``her``); the related methods of its Appendix A.5 and Section 4.2 are baselines built from TorchRL's pieces
 where they exist (``nstep``, ``nstep_lb_dr``, ``td_lambda``, ``retrace``, ``opt_tight``, ``q_lb``).
 """
+
 from omegaconf import DictConfig, OmegaConf
 from torchrl.data import TensorDictReplayBuffer
 from torchrl.objectives import LossModule
@@ -31,14 +32,34 @@ from torchrl_lb.trainer.methods.related import (
     sequence_sampler,
 )
 
-__all__ = ["Method", "METHODS", "ExtraLoss", "make_method", "attach_bounds", "make_storage", "end_episodes", "sequence_sampler",
-           "TRAJ_KEY", "STEP_COUNT_KEY"]
+__all__ = [
+    "Method",
+    "METHODS",
+    "ExtraLoss",
+    "make_method",
+    "attach_bounds",
+    "make_storage",
+    "end_episodes",
+    "sequence_sampler",
+    "TRAJ_KEY",
+    "STEP_COUNT_KEY",
+]
 
 #: name -> the method's class (its fields are its config, registered as ``method/<name>``)
 METHODS: dict[str, type[Method]] = {
-    method.name: method for method in (
-        Method, LBDR, HER, LBGD, LBDRGD, NStep, NStepLBDR, TDLambda, Retrace,
-        OptTight, QLB,
+    method.name: method
+    for method in (
+        Method,
+        LBDR,
+        HER,
+        LBGD,
+        LBDRGD,
+        NStep,
+        NStepLBDR,
+        TDLambda,
+        Retrace,
+        OptTight,
+        QLB,
     )
 }
 

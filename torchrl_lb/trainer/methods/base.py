@@ -4,6 +4,7 @@ loss's target, adds loss terms, writes collected batches and closes episodes bef
 A method is a dataclass: its fields are its config (``method.alpha=0.5`` on the command line), registered in
 Hydra's ConfigStore under ``method/<name>``, and :func:`~torchrl_lb.trainer.methods.make_method` turns a composed config into the object.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -77,7 +78,9 @@ class Method(MethodConfig):
         if terminated_key:
             loss.set_keys(done=terminated_key, terminated=terminated_key)
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(
+        self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig
+    ) -> dict[str, ExtraLoss]:
         """Prepares ``algo.loss`` for the method: its termination key (``env.terminated_key``), its target (the
         bounded one for lb-DR, n-step, Retrace...); returns the loss terms the method adds, by name (none here)."""
         self.use_termination(algo.loss, env.terminated_key)

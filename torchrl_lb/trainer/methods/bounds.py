@@ -1,6 +1,7 @@
 """The paper's methods, and the n-step baselines: ``lb_dr`` bounds the target with the stored discounted return,
 ``her`` relabels goals, ``lb_gd`` bounds relabelled rows by the goal distance, ``lb_dr_gd`` does both;
 ``nstep`` stores n-step transitions (TorchRL's MultiStepTransform), ``nstep_lb_dr`` bounds their target."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -60,19 +61,31 @@ class HER(Method):
     def check(self, cfg: DictConfig) -> None:
         if not cfg.env.goal_env:
             raise ValueError(f"method={self.name} needs a goal-conditioned env; {cfg.env.name} is not one.")
-        if cfg.collector.kind == CollectorKind.multi_async or (cfg.collector.kind == CollectorKind.ray
-                                                                   and not cfg.collector.sync):
-            raise ValueError(f"method={self.name} needs every env in every batch (collector=single, multi_sync, or ray "
-                             "with collector.sync=true): its hindsight buffer closes a trajectory missing from a "
-                             "batch, so batches of one worker at a time would cut the other workers' episodes.")
+        if cfg.collector.kind == CollectorKind.multi_async or (
+            cfg.collector.kind == CollectorKind.ray and not cfg.collector.sync
+        ):
+            raise ValueError(
+                f"method={self.name} needs every env in every batch (collector=single, multi_sync, or ray "
+                "with collector.sync=true): its hindsight buffer closes a trajectory missing from a "
+                "batch, so batches of one worker at a time would cut the other workers' episodes."
+            )
 
     def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
         return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=False, tight=False)
 
-    def relabelling_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig, *, goal_bound: bool,
-                           tight: bool) -> HindsightReplayBuffer:
-        return HindsightReplayBuffer(goal_reward_fn(env), gamma, her_ratio=self.her_ratio, goal_bound=goal_bound,
-                                     tight=tight, episodic=env.episodic, storage=storage, batch_size=batch_size)
+    def relabelling_buffer(
+        self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig, *, goal_bound: bool, tight: bool
+    ) -> HindsightReplayBuffer:
+        return HindsightReplayBuffer(
+            goal_reward_fn(env),
+            gamma,
+            her_ratio=self.her_ratio,
+            goal_bound=goal_bound,
+            tight=tight,
+            episodic=env.episodic,
+            storage=storage,
+            batch_size=batch_size,
+        )
 
 
 @dataclass
@@ -87,13 +100,14 @@ class LBGD(HER):
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
         if not cfg.env.episodic:
-            raise ValueError(f"method={self.name} needs an episodic goal env (env.episodic=true): the goal bound "
-                             "assumes the episode ends when the goal is reached.")
+            raise ValueError(
+                f"method={self.name} needs an episodic goal env (env.episodic=true): the goal bound "
+                "assumes the episode ends when the goal is reached."
+            )
         check_alpha(self, self.alpha)
 
     def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
         return self.relabelling_buffer(storage, batch_size, gamma, env, goal_bound=True, tight=self.tight)
-
 
 
 @dataclass
@@ -123,22 +137,30 @@ class NStep(Method):
 
     def check(self, cfg: DictConfig) -> None:
         if cfg.collector.kind not in (CollectorKind.single, CollectorKind.multi_sync):
-            raise ValueError(f"method={self.name} needs collector=single or multi_sync: MultiStepTransform joins "
-                             "each batch to the previous one env by env, which batches from alternating workers break.")
+            raise ValueError(
+                f"method={self.name} needs collector=single or multi_sync: MultiStepTransform joins "
+                "each batch to the previous one env by env, which batches from alternating workers break."
+            )
         if cfg.env.kind == EnvKind.atari:
-            raise ValueError(f"method={self.name} is not supported on Atari: n-step next observations are not the "
-                             "current stack shifted by one frame, which the frame-saving storage needs.")
+            raise ValueError(
+                f"method={self.name} is not supported on Atari: n-step next observations are not the "
+                "current stack shifted by one frame, which the frame-saving storage needs."
+            )
         if not algorithm_type(cfg.algo).reads_n_step_discount:
-            raise ValueError(f"method={self.name} does not work with algo={cfg.algo.name}: its TorchRL loss drops "
-                             "steps_to_next_obs before its target, so it would discount n-step rows by gamma instead "
-                             "of gamma ** n.")
+            raise ValueError(
+                f"method={self.name} does not work with algo={cfg.algo.name}: its TorchRL loss drops "
+                "steps_to_next_obs before its target, so it would discount n-step rows by gamma instead "
+                "of gamma ** n."
+            )
 
     def add_transforms(self, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> None:
         # n-step rows, then flattened (a Compose inverts in reverse)
         for transform in multi_step_transforms(self.n_steps, gamma, terminated_key=env.terminated_key or "terminated"):
             rb.append_transform(transform)
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(
+        self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig
+    ) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         algo.loss.set_keys(terminated=N_STEP_TERMINATED_KEY)  # is the n-step next observation terminal
         return {}
@@ -164,4 +186,5 @@ class NStepLBDR(NStep):
 
     def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo:
         return make_return_to_go(  # attached after the n-step transforms: of the rows as stored
-            gamma, self.reward_floor, env)
+            gamma, self.reward_floor, env
+        )

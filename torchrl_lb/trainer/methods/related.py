@@ -1,6 +1,7 @@
 """The related methods of the paper's Appendix A.5 and Section 4.2, as baselines built from TorchRL's pieces
 where they exist: TD(lambda), Retrace and optimality tightening on sampled sub-trajectories, and a penalty on Q
 below the stored return (``q_lb``: the value bounded, not the target)."""
+
 from __future__ import annotations
 
 import math
@@ -24,9 +25,19 @@ from torchrl_lb.trainer.config import ALGORITHM_CONFIGS, EnvConfig, algorithm_ty
 from torchrl_lb.trainer.ranges import POSITIVE_INT, UNIT, Range, knob
 from torchrl_lb.trainer.methods.base import ExtraLoss, Method, check_return_bound, make_return_to_go
 
-__all__ = ["Sequences", "TDLambda", "Retrace", "OptTight", "QLB", "sequence_sampler",
-           "recording_actor", "target_log_prob", "target_taken_value",
-           "TRAJ_KEY", "STEP_COUNT_KEY"]
+__all__ = [
+    "Sequences",
+    "TDLambda",
+    "Retrace",
+    "OptTight",
+    "QLB",
+    "sequence_sampler",
+    "recording_actor",
+    "target_log_prob",
+    "target_taken_value",
+    "TRAJ_KEY",
+    "STEP_COUNT_KEY",
+]
 
 #: The collector's trajectory ids (a new one per episode) and the env's ``StepCounter``: what orders the rows of a
 #: trajectory for sub-trajectory sampling.
@@ -47,8 +58,9 @@ def sequence_sampler(slice_len: int) -> SliceSampler:
     """
     if slice_len < 1:
         raise ValueError(f"slice_len must be positive, got {slice_len}.")
-    return SliceSampler(slice_len=slice_len, traj_key=TRAJ_KEY, step_key=STEP_COUNT_KEY, fragmented=True,
-                        strict_length=True)
+    return SliceSampler(
+        slice_len=slice_len, traj_key=TRAJ_KEY, step_key=STEP_COUNT_KEY, fragmented=True, strict_length=True
+    )
 
 
 @dataclass
@@ -59,15 +71,21 @@ class Sequences(Method):
 
     def check(self, cfg: DictConfig) -> None:
         if OmegaConf.select(cfg, "algo.target_range", default=None) is not None:
-            raise ValueError(f"method={self.name} replaces the TD(0) target by a multi-step one, which does not clamp "
-                             "to algo.target_range: set algo.target_range=null with it.")
+            raise ValueError(
+                f"method={self.name} replaces the TD(0) target by a multi-step one, which does not clamp "
+                "to algo.target_range: set algo.target_range=null with it."
+            )
         if not 1 <= self.slice_len <= cfg.algo.batch_size:
-            raise ValueError(f"method.slice_len must be in [1, algo.batch_size={cfg.algo.batch_size}], "
-                             f"got {self.slice_len}.")
+            raise ValueError(
+                f"method.slice_len must be in [1, algo.batch_size={cfg.algo.batch_size}], got {self.slice_len}."
+            )
 
     def make_buffer(self, storage: Storage, batch_size: int, gamma: float, env: EnvConfig) -> TensorDictReplayBuffer:
-        return TensorDictReplayBuffer(storage=storage, batch_size=(batch_size // self.slice_len) * self.slice_len,
-                                      sampler=sequence_sampler(self.slice_len))
+        return TensorDictReplayBuffer(
+            storage=storage,
+            batch_size=(batch_size // self.slice_len) * self.slice_len,
+            sampler=sequence_sampler(self.slice_len),
+        )
 
     def use_termination(self, loss: LossModule, terminated_key: str | None) -> None:
         """A multi-step target keeps ``done`` too, where the sampler marks the end of each slice."""
@@ -86,16 +104,22 @@ class TDLambda(Sequences):
     def check(self, cfg: DictConfig) -> None:
         super().check(cfg)
         if not algorithm_type(cfg.algo).critics_readable:
-            raise ValueError(f"method=td_lambda is checked with {', '.join(_with('critics_readable'))}, not "
-                             f"{cfg.algo.name}, whose loss computes its next values its own way (REDQ: a random pair "
-                             "of critics, on a selection of the batch; CrossQ: online critics, jointly with (s, a)).")
+            raise ValueError(
+                f"method=td_lambda is checked with {', '.join(_with('critics_readable'))}, not "
+                f"{cfg.algo.name}, whose loss computes its next values its own way (REDQ: a random pair "
+                "of critics, on a selection of the batch; CrossQ: online critics, jointly with (s, a))."
+            )
         if cfg.env.terminated_key:
-            raise ValueError(f"method=td_lambda does not support env.terminated_key ({cfg.env.terminated_key}): "
-                             "TorchRL's TD(lambda) carries the return on across a row that is terminated but not "
-                             "done (a life loss), and the sampler marks slice ends in 'done'. Use retrace or "
-                             "opt_tight, which stop at either.")
+            raise ValueError(
+                f"method=td_lambda does not support env.terminated_key ({cfg.env.terminated_key}): "
+                "TorchRL's TD(lambda) carries the return on across a row that is terminated but not "
+                "done (a life loss), and the sampler marks slice ends in 'done'. Use retrace or "
+                "opt_tight, which stop at either."
+            )
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(
+        self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig
+    ) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         algo.loss.make_value_estimator(ValueEstimators.TDLambda, gamma=gamma, lmbda=self.lmbda)
         return {}
@@ -109,10 +133,12 @@ def _with(capability: str) -> list[str]:
 def check_reads_critics(method: str, algo: DictConfig) -> None:
     """Refuses a method that reads the critics itself with an algorithm whose critics it would misread."""
     if not algorithm_type(algo).critics_readable:
-        raise ValueError(f"method={method} reads the loss's critics itself, which is wired for "
-                         f"{', '.join(_with('critics_readable'))}, not {algo.name}: REDQ's target is the min over a "
-                         "random pair of its critics and CrossQ has no target networks (and batch-renormalised "
-                         "critics).")
+        raise ValueError(
+            f"method={method} reads the loss's critics itself, which is wired for "
+            f"{', '.join(_with('critics_readable'))}, not {algo.name}: REDQ's target is the min over a "
+            "random pair of its critics and CrossQ has no target networks (and batch-renormalised "
+            "critics)."
+        )
 
 
 @dataclass
@@ -130,18 +156,28 @@ class Retrace(Sequences):
         check_reads_critics(self.name, cfg.algo)
         if not algorithm_type(cfg.algo).target_policy_has_density:
             retrace = [name for name in _with("target_policy_has_density") if name in _with("critics_readable")]
-            raise ValueError(f"method=retrace needs a target policy with a log-probability ({', '.join(retrace)}); "
-                             f"{cfg.algo.name}'s deterministic actor has density 0 at a stored continuous action, so "
-                             "every trace would be 0 (the one-step target).")
+            raise ValueError(
+                f"method=retrace needs a target policy with a log-probability ({', '.join(retrace)}); "
+                f"{cfg.algo.name}'s deterministic actor has density 0 at a stored continuous action, so "
+                "every trace would be 0 (the one-step target)."
+            )
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(
+        self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig
+    ) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         self._random_log_prob = None
         if isinstance(algo.exploration_policy, ProbabilisticActor):  # it records log mu of what it samples
             algo.exploration_policy = recording_actor(algo.exploration_policy)
             self._random_log_prob = _uniform_log_prob(algo.exploration_policy.spec["action"])
-        install_estimator(algo.loss, RetraceEstimator, lmbda=self.lmbda, slice_len=self.slice_len,
-                          taken_value=target_taken_value(algo), log_prob=target_log_prob(algo))
+        install_estimator(
+            algo.loss,
+            RetraceEstimator,
+            lmbda=self.lmbda,
+            slice_len=self.slice_len,
+            taken_value=target_taken_value(algo),
+            log_prob=target_log_prob(algo),
+        )
         return {}
 
     def write(self, rb: TensorDictReplayBuffer, data: TensorDictBase) -> None:
@@ -170,10 +206,17 @@ class OptTight(Sequences):
         if self.n_steps < 1:
             raise ValueError(f"method.n_steps must be positive, got {self.n_steps}.")
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(
+        self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig
+    ) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
-        install_estimator(algo.loss, OptimalityTighteningEstimator, n_steps=self.n_steps, slice_len=self.slice_len,
-                          taken_value=target_taken_value(algo))
+        install_estimator(
+            algo.loss,
+            OptimalityTighteningEstimator,
+            n_steps=self.n_steps,
+            slice_len=self.slice_len,
+            taken_value=target_taken_value(algo),
+        )
         estimator, coef = algo.loss.value_estimator, self.coef
 
         def tightening(batch: TensorDictBase) -> torch.Tensor:
@@ -201,7 +244,9 @@ class QLB(Method):
     def return_to_go(self, gamma: float, env: EnvConfig) -> DiscountedReturnToGo:
         return make_return_to_go(gamma, self.reward_floor, env)
 
-    def prepare_loss(self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig) -> dict[str, ExtraLoss]:
+    def prepare_loss(
+        self, algo: Algorithm, rb: TensorDictReplayBuffer, gamma: float, env: EnvConfig
+    ) -> dict[str, ExtraLoss]:
         self.use_termination(algo.loss, env.terminated_key)
         coef = self.coef
 
@@ -213,8 +258,10 @@ class QLB(Method):
 
 def target_taken_value(algo: Algorithm) -> ExtraLoss:
     """``Q'(s, a)`` of the stored actions: the target critic, the smaller of two (as TD3's and SAC's targets)."""
+
     def taken_value(batch: TensorDictBase) -> torch.Tensor:
         return algo.taken_values(batch, target=True).amin(0)
+
     return taken_value
 
 
@@ -227,11 +274,13 @@ def target_log_prob(algo: Algorithm) -> Callable[[TensorDictBase], torch.Tensor]
 
     def log_prob(batch: TensorDictBase) -> torch.Tensor:
         return actor.get_dist(batch.select(*actor.in_keys).clone()).log_prob(stored_action(batch))
+
     return log_prob
 
 
 def _greedy_log_prob(actor, loss: DQNLoss) -> Callable[[TensorDictBase], torch.Tensor]:
     """The policy is greedy in the online network for double DQN, in the target network otherwise (``max_a Q'``)."""
+
     def log_prob(batch: TensorDictBase) -> torch.Tensor:
         inputs = batch.select(*actor.in_keys).clone()
         if loss.double_dqn:
@@ -240,6 +289,7 @@ def _greedy_log_prob(actor, loss: DQNLoss) -> Callable[[TensorDictBase], torch.T
             with loss.target_value_network_params.to_module(actor):
                 greedy = actor(inputs)["action"]
         return torch.where((greedy * stored_action(batch)).sum(-1) > 0.5, 0.0, -torch.inf)
+
     return log_prob
 
 
@@ -247,9 +297,12 @@ def recording_actor(actor: ProbabilisticActor) -> ProbabilisticActor:
     """The same networks as ``actor``, also writing ``log mu(a | s)`` of the action they sample under
     :data:`~torchrl_lb.objectives.retrace.BEHAVIOUR_LOG_PROB_KEY` (Retrace's behaviour probabilities)."""
     return ProbabilisticActor(
-        actor.module[0], in_keys=actor.module[1].in_keys, spec=actor.spec["action"],
+        actor.module[0],
+        in_keys=actor.module[1].in_keys,
+        spec=actor.spec["action"],
         distribution_class=actor.module[1].distribution_class,
-        distribution_kwargs=actor.module[1].distribution_kwargs, return_log_prob=True,
+        distribution_kwargs=actor.module[1].distribution_kwargs,
+        return_log_prob=True,
         log_prob_key=BEHAVIOUR_LOG_PROB_KEY,
     )
 

@@ -14,6 +14,7 @@ draws from); and the share of episodes whose achieved goal ended within ``--stil
 
     python docs/results/fetch_push_cpu/probes/hindsight_goal_probe.py multirun/i15_fetch_push/FetchPush_lb_gd_seed1 --window 100000
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,8 +32,9 @@ from torchrl_lb.trainer.envs import goal_reward_fn
 BUFFER_STORAGE = Path("components") / "0000-buffer" / "storage"
 
 
-def met_share(next_achieved: torch.Tensor, steps_left: torch.Tensor, reward_fn, success_reward: float = 0.0,
-              chunk: int = 20_000) -> torch.Tensor:
+def met_share(
+    next_achieved: torch.Tensor, steps_left: torch.Tensor, reward_fn, success_reward: float = 0.0, chunk: int = 20_000
+) -> torch.Tensor:
     """Per row ``i``: the share of ``d`` in ``1..steps_left[i]`` whose goal ``next_achieved[i + d - 1]`` the row's
     own ``next_achieved[i]`` already meets (reward ``success_reward``). Rows of one episode are contiguous."""
     rows, width = next_achieved.shape[0], int(steps_left.max())
@@ -78,9 +80,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--still", type=float, default=0.01, help="metres: an episode's goal 'ended where it began'")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-    print("| run | checkpoint | stored rows | share of relabelled draws already met (reward 0): of each window's rows "
-          "| of all rows stored by the window's end | share of episodes whose achieved goal ended within --still of "
-          "its start, per window |")
+    print(
+        "| run | checkpoint | stored rows | share of relabelled draws already met (reward 0): of each window's rows "
+        "| of all rows stored by the window's end | share of episodes whose achieved goal ended within --still of "
+        "its start, per window |"
+    )
     print("|---|---|---|---|---|---|")
     for run_dir in args.run_dirs:
         cfg = OmegaConf.load(run_dir / "config.yaml")

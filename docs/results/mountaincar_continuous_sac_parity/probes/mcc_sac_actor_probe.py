@@ -11,6 +11,7 @@ to explain why lb-DR breaks SAC's deterministic policy on MountainCarContinuous.
 A checkpoint resets the envs, so what follows it is no longer the sweep's run of the same seed; up to the first
 checkpoint it is the same run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -69,8 +70,9 @@ def main() -> None:
     args = parser.parse_args()
     for checkpoint in args.checkpoints:
         result = probe(checkpoint, args.seed)
-        print(f"{checkpoint.parents[1].name} {checkpoint.name}: "
-              + ", ".join(f"{k} {v:.3g}" for k, v in result.items()))
+        print(
+            f"{checkpoint.parents[1].name} {checkpoint.name}: " + ", ".join(f"{k} {v:.3g}" for k, v in result.items())
+        )
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ With gamma 0.99 the discounted return grows with the throttle almost to full for
 about 89-91, below the RL Zoo's TD3 figure of 93.5: a TD3 that converges on gamma 0.99 drives harder than the
 anchor's agent did.
 """
+
 from __future__ import annotations
 
 import gymnasium as gym
@@ -35,8 +36,11 @@ def main(seeds: int = 20) -> None:
     for throttle in THROTTLES:
         episodes = [episode_rewards(env, throttle, seed) for seed in range(seeds)]
         discounted = [np.mean([(r * g ** np.arange(len(r))).sum() for r in episodes]) for g in GAMMAS]
-        print(f"| {throttle} | {np.mean([len(r) for r in episodes]):.0f} | {np.mean([r.sum() for r in episodes]):.1f} | "
-              + " | ".join(f"{d:.2f}" for d in discounted) + " |")
+        print(
+            f"| {throttle} | {np.mean([len(r) for r in episodes]):.0f} | {np.mean([r.sum() for r in episodes]):.1f} | "
+            + " | ".join(f"{d:.2f}" for d in discounted)
+            + " |"
+        )
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ of all visited steps where ``Q`` is below that floor, which no policy's value is
     python docs/results/pioneer_push_cpu/probes/pioneer_critic_probe.py multirun/i15_pioneer/PioneerPush_her_seed1 \\
         multirun/i15_pioneer/PioneerPush_lb_gd_seed1 --episodes 100
 """
+
 from __future__ import annotations
 
 import argparse
@@ -55,10 +56,14 @@ def main(argv: list[str] | None = None) -> None:
     gamma, floor = float(cfg.algo.gamma), -1.0 / (1.0 - float(cfg.algo.gamma))
     env = env_factory(cfg.env, evaluation=True)()
     seeds = [1_000_000 + i for i in range(args.episodes)]
-    print(f"{args.episodes} deterministic episodes per policy, the same reset seeds; gamma {gamma}; "
-          f"a failed episode's value taken as {floor:.1f}\n")
-    print("| episodes of | success | true value at s_0 | critic of | checkpoint | Q(s_0, a_0) | Q - G at s_0 "
-          "| Q - G, every step of the successes | steps with Q below the floor |")
+    print(
+        f"{args.episodes} deterministic episodes per policy, the same reset seeds; gamma {gamma}; "
+        f"a failed episode's value taken as {floor:.1f}\n"
+    )
+    print(
+        "| episodes of | success | true value at s_0 | critic of | checkpoint | Q(s_0, a_0) | Q - G at s_0 "
+        "| Q - G, every step of the successes | steps with Q below the floor |"
+    )
     print("|---|---|---|---|---|---|---|---|---|")
     for policy_name, (_, policy_algo, _) in runs:
         rollouts = episodes(env, policy_algo.policy, seeds, cfg.eval.max_steps)
@@ -71,9 +76,11 @@ def main(argv: list[str] | None = None) -> None:
             gaps = [q - g for q, g, ok in zip(values, returns, success) if ok]
             gap_successes = float(torch.cat(gaps).mean()) if gaps else float("nan")
             below = float((torch.cat(values) < floor).float().mean())
-            print(f"| {policy_name} | {sum(success) / len(success):.2f} | {float(true_s0.mean()):.1f} | "
-                  f"{critic_name} | {path.name} | {float(q_s0.mean()):.1f} | {float((q_s0 - true_s0).mean()):+.1f} "
-                  f"| {gap_successes:+.1f} | {below:.2f} |")
+            print(
+                f"| {policy_name} | {sum(success) / len(success):.2f} | {float(true_s0.mean()):.1f} | "
+                f"{critic_name} | {path.name} | {float(q_s0.mean()):.1f} | {float((q_s0 - true_s0).mean()):+.1f} "
+                f"| {gap_successes:+.1f} | {below:.2f} |"
+            )
 
 
 if __name__ == "__main__":

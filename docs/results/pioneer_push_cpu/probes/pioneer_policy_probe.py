@@ -11,6 +11,7 @@ that has not learned where the cube should go from an actor that never reaches i
 
 Prints a markdown table and, with ``--json``, the same numbers as JSON.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -92,9 +93,11 @@ def main(argv: list[str] | None = None) -> None:
     def scripted(observation: torch.Tensor, desired_goal: torch.Tensor) -> torch.Tensor:
         return torch.as_tensor(push_action(observation.numpy(), desired_goal.numpy()), dtype=torch.float32)
 
-    policies = {f"learned ({path.name})": policy,
-                "random": TensorDictModule(random, ["observation"], ["action"]),
-                "scripted controller": TensorDictModule(scripted, ["observation", "desired_goal"], ["action"])}
+    policies = {
+        f"learned ({path.name})": policy,
+        "random": TensorDictModule(random, ["observation"], ["action"]),
+        "scripted controller": TensorDictModule(scripted, ["observation", "desired_goal"], ["action"]),
+    }
     seeds = [1_000_000 + i for i in range(args.episodes)]
     results = {}
     for name, module in policies.items():
