@@ -362,20 +362,22 @@ class ReturnToGoWriter(RoundRobinWriter):
     def _resolve(self, group, merged, reward, done, terminated, truncated, starts) -> ResolvedBatch:
         """:func:`~torchrl_lb.transforms.discounting.resolve_batch` on this writer's pending rows."""
         settings = self.transform
-        return resolve_batch(
-            self._pending_keys,
-            self._pending_rewards,
-            group,
-            merged,
-            self._next_sequence,
-            reward,
-            done,
-            terminated,
-            truncated,
-            starts,
-            settings.gamma,
-            settings.floor_value,
-            math.nan if settings.reward_floor is None else settings.reward_floor,
+        return ResolvedBatch(
+            *resolve_batch(
+                self._pending_keys,
+                self._pending_rewards,
+                group,
+                merged,
+                self._next_sequence,
+                reward,
+                done,
+                terminated,
+                truncated,
+                starts,
+                settings.gamma,
+                settings.floor_value,
+                math.nan if settings.reward_floor is None else settings.reward_floor,
+            )
         )
 
     def _refuse(self, status: int, group: np.ndarray) -> None:

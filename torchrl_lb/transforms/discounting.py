@@ -204,44 +204,8 @@ class ResolvedBatch(NamedTuple):
     num_unbounded: int  # how many rows were closed without a bound
 
 
-def resolve_batch(
-    pending_keys: np.ndarray,
-    pending_rewards: np.ndarray,
-    group: np.ndarray,
-    order: np.ndarray,
-    first: int,
-    reward: np.ndarray,
-    done: np.ndarray,
-    terminated: np.ndarray,
-    truncated: np.ndarray,
-    starts: np.ndarray,
-    gamma: float,
-    truncation_value: float,
-    reward_floor: float,
-) -> ResolvedBatch:
-    """Bounds for every episode that ends in a new batch (:func:`_resolve_batch`, compiled), as a
-    :class:`ResolvedBatch`."""
-    return ResolvedBatch(
-        *_resolve_batch(
-            pending_keys,
-            pending_rewards,
-            group,
-            order,
-            first,
-            reward,
-            done,
-            terminated,
-            truncated,
-            starts,
-            gamma,
-            truncation_value,
-            reward_floor,
-        )
-    )
-
-
 @njit(cache=True, nogil=True)
-def _resolve_batch(
+def resolve_batch(
     pending_keys: np.ndarray,
     pending_rewards: np.ndarray,
     group: np.ndarray,
@@ -277,7 +241,7 @@ def _resolve_batch(
             positive, contradicts it.
 
     Returns:
-        the fields of :class:`ResolvedBatch`, in order: a status (``BATCH_OK``, or what is wrong with the batch: then
+        the fields of :class:`ResolvedBatch`, in order (``ResolvedBatch(*resolve_batch(...))`` names them): a status (``BATCH_OK``, or what is wrong with the batch: then
         nothing else is meaningful), whether a row terminated, the new rows' bounds (``-inf`` where the episode goes on, or was truncated without a
         floor), the keys and bounds of the pending rows whose episode ended, the keys and rewards of the rows
         still pending (sorted by group, each group in time order; new rows with address and generation -1),
