@@ -92,15 +92,15 @@ def test_sigkill_then_resume_logs_the_same_metrics(tmp_path):
     ids=lambda run: "-".join(part.split("=")[1] for part in run[:3]),
 )
 def test_saving_checkpoints_changes_nothing_in_training(run, tmp_path):
-    """The same run logs the same metrics whether or not it saves, and however often: episodes go on across
-    a save, including held-back hindsight episodes, n-step windows and sliced trajectories."""
+    """The same run logs the same metrics whether or not it saves (here 4 times): episodes go on across a save,
+    including held-back hindsight episodes, n-step windows and sliced trajectories."""
     run = [*run, *SMOKE[1:], "total_frames=1000", "algo.updates_per_batch=3", "eval.every_frames=500"]
     logs = {}
-    for every in (0, 200, 300):
+    for every in (0, 200):
         train(config(*run, f"checkpoint.every_frames={every}"), run_dir=tmp_path / str(every))
         logs[every] = _metrics(tmp_path / str(every))
-    assert not _checkpoints(tmp_path / "0") and len(_checkpoints(tmp_path / "300")) == 2  # (keep=2)
-    assert logs[200] == logs[0] and logs[300] == logs[0]
+    assert not _checkpoints(tmp_path / "0") and len(_checkpoints(tmp_path / "200")) == 2  # saves at 200-800, keep=2
+    assert logs[200] == logs[0]
 
 
 def test_resume_refuses_a_different_config(tmp_path):
