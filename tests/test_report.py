@@ -246,3 +246,20 @@ def test_provenance_is_recorded_and_tabled_and_differing_training_code_is_flagge
     other["commit"] = "f0835ea"
     (runs[1] / FILE).write_text(json.dumps(other))
     assert "**Flag: these runs were not all made with the same training code**" in provenance_table(runs)
+
+
+def test_provenance_records_the_command_line_without_this_machines_paths(tmp_path, monkeypatch):
+    """A sweep directory given as an absolute path inside the checkout is recorded relative to it, and one under
+    the home directory with ``~``: a committed provenance file names no path of the machine that made it."""
+    import json
+    import sys
+    from pathlib import Path
+
+    from torchrl_lb.provenance import FILE, ROOT, record_start
+
+    inside = f"hydra.sweep.dir={ROOT / 'docs' / 'results' / 'x'}"
+    home = f"resume={Path.home() / 'runs' / 'y'}"
+    monkeypatch.setattr(sys, "argv", ["train.py", inside, home, "seed=3"])
+    record_start(tmp_path, {"seed": 3}, resumed=False)
+    argv = json.loads((tmp_path / FILE).read_text())["argv"]
+    assert argv == ["hydra.sweep.dir=docs/results/x", "resume=~/runs/y", "seed=3"]

@@ -78,6 +78,13 @@ def _cpu() -> dict:
     return {"model": model, "cores": os.cpu_count(), "machine": platform.machine()}
 
 
+def _portable(arg: str) -> str:
+    """A command-line argument without this machine's paths: the source tree's root dropped (a path inside it
+    becomes relative to it), the home directory as ``~``."""
+    root = str(ROOT) + os.sep
+    return arg.replace(root, "").replace(str(Path.home()) + os.sep, "~" + os.sep)
+
+
 def config_hash(config: dict) -> str:
     """SHA-256 of the config as canonical JSON (the keys a resume must match)."""
     return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()
@@ -104,7 +111,7 @@ def record_start(run_dir: Path, config: dict, *, resumed: bool) -> dict:
             "versions": _versions(),
             "cpu": _cpu(),
             "config_hash": config_hash(config),
-            "argv": sys.argv[1:],
+            "argv": [_portable(arg) for arg in sys.argv[1:]],
         }
     _write(path, record)
     return record
