@@ -103,6 +103,18 @@ def _table(cls: type, title: str, skip: set[str] = frozenset()) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _capabilities(cls: type) -> str:
+    """One line under an algorithm's table: what it can do, the ``ClassVar`` attributes of its config, which the
+    methods' and the combination checks read."""
+    from torchrl_lb.trainer.config import AlgoConfig
+
+    names = [
+        name for name, hint in typing.get_type_hints(AlgoConfig).items() if typing.get_origin(hint) is typing.ClassVar
+    ]
+    values = ", ".join(f"`{name}`: {'yes' if getattr(cls, name) else 'no'}" for name in names)
+    return f"\nWhat it can do (class attributes, not keys): {values}.\n"
+
+
 def config_reference() -> str:
     """The reference of every config group: the root, env, each algorithm, each method, collector, logger, buffer,
     checkpoint, evaluation and compile, in that order."""
@@ -119,7 +131,7 @@ def config_reference() -> str:
             if field.name in base_fields
             and _default(field) == _default(schema.AlgoConfig.__dataclass_fields__[field.name])
         }
-        sections.append(_table(cls, f"algo={name}", skip=changed))
+        sections.append(_table(cls, f"algo={name}", skip=changed) + _capabilities(cls))
     for name, cls in METHODS.items():
         sections.append(_table(cls, f"method={name}"))
     for cls, title in (
