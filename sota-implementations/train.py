@@ -98,7 +98,7 @@ def main(cfg: DictConfig) -> dict[str, float]:
         "next_checkpoint": cfg.checkpoint.every_frames or cfg.total_frames + 1,
     }
     checkpoint = VerifiedCheckpoint(
-        loss=algo.loss, exploration=algo.exploration_policy, optimizer=optimizer, buffer=rb, counters=counters
+        loss=loss, exploration=algo.exploration_policy, optimizer=optimizer, buffer=rb, counters=counters
     )  # the counters dict is restored in place
     if algo.target_updater is not None:  # (CrossQ has no target networks)
         checkpoint.register("target_updater", algo.target_updater)
@@ -158,7 +158,7 @@ def main(cfg: DictConfig) -> dict[str, float]:
                 return {}
             metrics = {f"train/{key}": float(value.detach()) for key, value in losses.items() if key.startswith("loss")}
             metrics["train/q_value"] = float(algo.q_value(batch).mean())
-            estimator = algo.loss.value_estimator  # the bound's diagnostics: how often, and how much, it raised y
+            estimator = loss.value_estimator  # the bound's diagnostics: how often, and how much, it raised y
             prefix = getattr(estimator, "diagnostics_prefix", "lower_bound")
             for key, value in getattr(estimator, "diagnostics", {}).items():
                 metrics[f"{prefix}/{key}"] = float(value)

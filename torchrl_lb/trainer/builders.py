@@ -141,7 +141,7 @@ def reset_envs(collector, seed: int, numbering: ArrivalOrderTrajIds | None = Non
     forgets the open ones.
 
     TorchRL's RayCollector has neither: its remote envs keep running (Ray runs are not reproducible anyway).
-    The bounds stay valid: episodes closed early at a checkpoint only lose their bound, and a later
+    The bounds stay valid: episodes closed early at a resume (or a resetting save) only lose their bound, and a later
     termination bounds the rows that follow with their own return."""
     if hasattr(collector, "reset"):
         collector.set_seed(seed)
